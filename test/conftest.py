@@ -1,0 +1,79 @@
+"""Shared pytest setup: ROS 2 isolation and rclpy fixtures.
+
+Before anything imports rclpy, this sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (DDS
+discovery stays on loopback) and, unless already set (scripts/test.sh sets it), a per-run
+``ROS_DOMAIN_ID`` whose Fast DDS ports are free, so parallel runs do not see each other.
+rclpy itself is imported lazily inside the fixtures: the ROS-free tests never load it.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _pick_domain_id() -> int:
+    spec = importlib.util.spec_from_file_location(
+        "pick_ros_domain", REPO_ROOT / "scripts" / "pick_ros_domain.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return int(module.pick_domain_id())
+
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+if not os.environ.get("ROS_DOMAIN_ID"):
+    os.environ["ROS_DOMAIN_ID"] = str(_pick_domain_id())
+
+
+@pytest.fixture
+def rclpy_context() -> Iterator[Any]:
+    """A fresh, initialised ``rclpy.Context``, shut down after the test.
+
+    Pass it to nodes (``context=``) and executors (``context=``) so each test has its own
+    middleware session and no state leaks between tests.
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+@pytest.fixture
+def ros_executor(rclpy_context: Any) -> Iterator[Any]:
+    """A ``SingleThreadedExecutor`` on :func:`rclpy_context`; nodes added to it are destroyed
+    after the test."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    try:
+        yield executor
+    finally:
+        for node in list(executor.get_nodes()):
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+
+
+@pytest.fixture
+def ros_subprocess_env() -> dict[str, str]:
+    """Environment for node processes started by a test: same domain, loopback only."""
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
