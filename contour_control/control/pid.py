@@ -1,0 +1,45 @@
+"""The paper's baseline: independent joint PID with integrator clamping (Section 5.1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from contour_control.control.base import JointController, Vec2
+from contour_control.reference import ReferenceSample
+
+
+@dataclass(frozen=True, slots=True)
+class PIDGains:
+    """tau = -(kp e + ki int(e) + kd de) per joint, e = q - q_d (eq 10).
+
+    ``integral_limit`` clamps |int(e_i)| [rad s] (anti-windup).
+    """
+
+    kp: Vec2
+    ki: Vec2
+    kd: Vec2
+    integral_limit: Vec2
+
+
+class PID(JointController):
+    """Decoupled PID; internal state z = int(e) [rad s]."""
+
+    state_size = 2
+
+    def __init__(self, gains: PIDGains) -> None:
+        self.gains = gains
+        super().__init__()
+
+    def evaluate(
+        self, t: float, q: Vec2, dq: Vec2, ref: ReferenceSample, z: tuple[float, ...]
+    ) -> tuple[float, float, tuple[float, ...]]:
+        g = self.gains
+        e1, e2 = q[0] - ref.q1, q[1] - ref.q2
+        de1, de2 = dq[0] - ref.dq1, dq[1] - ref.dq2
+        tau1 = -(g.kp[0] * e1 + g.ki[0] * z[0] + g.kd[0] * de1)
+        tau2 = -(g.kp[1] * e2 + g.ki[1] * z[1] + g.kd[1] * de2)
+        return tau1, tau2, (e1, e2)
+
+    def constrain(self, z: tuple[float, ...]) -> tuple[float, ...]:
+        l1, l2 = self.gains.integral_limit
+        return min(l1, max(-l1, z[0])), min(l2, max(-l2, z[1]))

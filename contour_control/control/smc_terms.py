@@ -1,0 +1,87 @@
+"""Terms shared by NTSMC (eq 21) and ANTSMC (eq 26): the model-based equivalent control and the
+paper's reaching law.
+
+With e = q - q_d and s from eq (11), the equivalent control of eq (17) is
+    u_eq = M (qdd_d - n) + C (dq - s) + G,     n = ds/dt - dde   (eq 12),
+which is eq (17) with B the Coriolis matrix and the unknown K left to the caller.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from contour_control.control.base import Vec2
+from contour_control.control.sliding_surface import SlidingSurface
+from contour_control.model.two_link import TwoLinkParams, coriolis, gravity, inertia
+from contour_control.reference import ReferenceSample
+
+SWITCHING_NORMS = ("elementwise", "euclidean")
+
+
+@dataclass(frozen=True, slots=True)
+class SurfaceGains:
+    """Surface of eq (11): c1, c2 per joint, eta per joint, alpha/beta odd integers, and the
+    singularity-avoidance threshold epsilon [rad] of :mod:`sliding_surface`."""
+
+    c1: Vec2
+    c2: Vec2
+    eta: Vec2
+    alpha: int
+    beta: int
+    singularity_threshold_rad: float
+
+    def surface(self) -> SlidingSurface:
+        return SlidingSurface.build(
+            self.c1, self.c2, self.eta, self.alpha, self.beta, self.singularity_threshold_rad
+        )
+
+
+def sliding_variables(
+    surface: SlidingSurface, q: Vec2, dq: Vec2, ref: ReferenceSample
+) -> tuple[float, float, float, float]:
+    """(s1, s2, n1, n2) at the current state (eqs 10-12)."""
+    s1, n1 = surface.evaluate(0, q[0] - ref.q1, dq[0] - ref.dq1)
+    s2, n2 = surface.evaluate(1, q[1] - ref.q2, dq[1] - ref.dq2)
+    return s1, s2, n1, n2
+
+
+def equivalent_control(
+    model: TwoLinkParams,
+    coriolis_variant: str,
+    q: Vec2,
+    dq: Vec2,
+    ref: ReferenceSample,
+    s1: float,
+    s2: float,
+    n1: float,
+    n2: float,
+) -> tuple[float, float, tuple[float, float, float]]:
+    """u_eq without the uncertainty term, and M(q) as (M11, M12, M22) for callers that need it."""
+    m11, m12, m22 = inertia(model, q[1])
+    c11, c12, c21, c22 = coriolis(model, q[1], dq[0], dq[1], coriolis_variant)
+    g1, g2 = gravity(model, q[0], q[1])
+    a1 = ref.ddq1 - n1
+    a2 = ref.ddq2 - n2
+    v1 = dq[0] - s1
+    v2 = dq[1] - s2
+    u1 = m11 * a1 + m12 * a2 + c11 * v1 + c12 * v2 + g1
+    u2 = m12 * a1 + m22 * a2 + c21 * v1 + c22 * v2 + g2
+    return u1, u2, (m11, m12, m22)
+
+
+def reaching_term(s1: float, s2: float, norm: str) -> tuple[float, float]:
+    """w = s|s| + sgn(s)|s| of eqs (20)/(26), so that u_sw = -k w.
+
+    ``elementwise``: |s| is |s_i|, so w_i = s_i |s_i| + s_i (the sgn term is continuous).
+    ``euclidean``: |s| is the norm ||s||, as the proof (eqs 32-33) uses it:
+    w_i = ||s|| (s_i + sgn(s_i)).
+    """
+    if norm == "elementwise":
+        return s1 * abs(s1) + s1, s2 * abs(s2) + s2
+    r = math.hypot(s1, s2)
+    return r * (s1 + _sgn(s1)), r * (s2 + _sgn(s2))
+
+
+def _sgn(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)

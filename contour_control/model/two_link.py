@@ -1,0 +1,163 @@
+"""Closed-form kinematics and dynamics of the paper's planar two-link arm (eq 43, Section 5.1).
+
+Joint angles are measured from the horizontal x axis (gravity acts along -y), joint 2
+relative to link 1. Every function takes and returns plain floats (tuples for vectors and
+row-major matrices): one control step calls them thousands of times a second, and scalar
+``math`` is several times faster than numpy on 2-vectors.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: Coriolis/centripetal matrix variants: ``textbook`` is the Christoffel-symbol matrix (Mdot - 2C
+#: skew-symmetric, as Property 2 needs); ``paper`` is the matrix B printed under eq (43).
+CORIOLIS_VARIANTS = ("textbook", "paper")
+
+
+class UnreachableError(ValueError):
+    """A task-space point lies outside the annulus the arm can reach."""
+
+
+@dataclass(frozen=True, slots=True)
+class TwoLinkParams:
+    """Physical parameters of the arm; defaults are the nominal values of Section 5.1.
+
+    Attributes
+    ----------
+    m1, m2 : link masses [kg]
+    l1, l2 : link lengths [m]
+    r1, r2 : distance from each joint to its link's centre of mass [m]
+    i1, i2 : link inertias about their centres of mass [kg m^2]
+    g : gravitational acceleration [m/s^2]
+    """
+
+    m1: float = 1.0
+    m2: float = 1.0
+    l1: float = 0.2
+    l2: float = 0.2
+    r1: float = 0.1
+    r2: float = 0.1
+    i1: float = 0.64
+    i2: float = 0.16
+    g: float = 9.8
+
+    @property
+    def inertia_constants(self) -> tuple[float, float, float]:
+        """(a, b, d) with M11 = a + 2 b cos q2, M12 = d + b cos q2, M22 = d (eq 43)."""
+        a = self.m1 * self.r1**2 + self.m2 * (self.l1**2 + self.r2**2) + self.i1 + self.i2
+        b = self.m2 * self.l1 * self.r2
+        d = self.m2 * self.r2**2 + self.i2
+        return a, b, d
+
+    @property
+    def gravity_constants(self) -> tuple[float, float]:
+        """(g1, g2) with G1 = g1 cos q1 + g2 cos(q1+q2), G2 = g2 cos(q1+q2) (eq 43)."""
+        return (self.m1 * self.r1 + self.m2 * self.l1) * self.g, self.m2 * self.r2 * self.g
+
+    @property
+    def reach_m(self) -> tuple[float, float]:
+        """Inner and outer radius of the reachable annulus [m]."""
+        return abs(self.l1 - self.l2), self.l1 + self.l2
+
+
+def inertia(p: TwoLinkParams, q2: float) -> tuple[float, float, float]:
+    """Inertia matrix M(q) of eq (43) as (M11, M12, M22); M21 = M12."""
+    a, b, d = p.inertia_constants
+    bc = b * math.cos(q2)
+    return a + 2.0 * bc, d + bc, d
+
+
+def coriolis(
+    p: TwoLinkParams, q2: float, dq1: float, dq2: float, variant: str = "textbook"
+) -> tuple[float, float, float, float]:
+    """Coriolis/centripetal matrix as (C11, C12, C21, C22), with h = m2 l1 r2 sin q2.
+
+    ``textbook``: C11 = -h dq2, C12 = -h (dq1 + dq2), C21 = h dq1, C22 = 0.
+    ``paper`` (eq 43 as printed): B11 = -2h dq2, B12 = -2h (dq1 + dq2), B21 = -2h dq1, B22 = 0.
+    """
+    h = p.m2 * p.l1 * p.r2 * math.sin(q2)
+    if variant == "textbook":
+        return -h * dq2, -h * (dq1 + dq2), h * dq1, 0.0
+    if variant == "paper":
+        return -2.0 * h * dq2, -2.0 * h * (dq1 + dq2), -2.0 * h * dq1, 0.0
+    raise ValueError(f"coriolis variant must be one of {CORIOLIS_VARIANTS}, got {variant!r}")
+
+
+def gravity(p: TwoLinkParams, q1: float, q2: float) -> tuple[float, float]:
+    """Gravity torque G(q) of eq (43) [N m]."""
+    g1, g2 = p.gravity_constants
+    g12 = g2 * math.cos(q1 + q2)
+    return g1 * math.cos(q1) + g12, g12
+
+
+def potential_energy(p: TwoLinkParams, q1: float, q2: float) -> float:
+    """Potential energy V(q) with G = dV/dq [J]."""
+    g1, g2 = p.gravity_constants
+    return g1 * math.sin(q1) + g2 * math.sin(q1 + q2)
+
+
+def kinetic_energy(p: TwoLinkParams, q2: float, dq1: float, dq2: float) -> float:
+    """Kinetic energy 0.5 dq^T M(q) dq [J]."""
+    m11, m12, m22 = inertia(p, q2)
+    return 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
+
+
+def forward_kinematics(p: TwoLinkParams, q1: float, q2: float) -> tuple[float, float]:
+    """End-effector position (x, y) [m]."""
+    q12 = q1 + q2
+    return p.l1 * math.cos(q1) + p.l2 * math.cos(q12), p.l1 * math.sin(q1) + p.l2 * math.sin(q12)
+
+
+def jacobian(p: TwoLinkParams, q1: float, q2: float) -> tuple[float, float, float, float]:
+    """Jacobian J(q) of Section 5.1 (below eq 44) as (J11, J12, J21, J22)."""
+    q12 = q1 + q2
+    s12 = p.l2 * math.sin(q12)
+    c12 = p.l2 * math.cos(q12)
+    return -p.l1 * math.sin(q1) - s12, -s12, p.l1 * math.cos(q1) + c12, c12
+
+
+def jacobian_dot(
+    p: TwoLinkParams, q1: float, q2: float, dq1: float, dq2: float
+) -> tuple[float, float, float, float]:
+    """Time derivative dJ/dt along (dq1, dq2), as (Jd11, Jd12, Jd21, Jd22)."""
+    q12 = q1 + q2
+    w12 = dq1 + dq2
+    s1 = p.l1 * math.sin(q1) * dq1
+    c1 = p.l1 * math.cos(q1) * dq1
+    s12 = p.l2 * math.sin(q12) * w12
+    c12 = p.l2 * math.cos(q12) * w12
+    return -c1 - c12, -c12, -s1 - s12, -s12
+
+
+def inverse_kinematics(
+    p: TwoLinkParams, x: float, y: float, elbow: int = 1
+) -> tuple[float, float]:
+    """Joint angles that put the end effector at (x, y).
+
+    Parameters
+    ----------
+    elbow : +1 for the branch with q2 >= 0 (elbow "up" when the arm reaches to the right
+        with q1 small), -1 for q2 <= 0.
+
+    Raises
+    ------
+    UnreachableError
+        If (x, y) lies outside the annulus |l1 - l2| <= r <= l1 + l2.
+    """
+    if elbow not in (1, -1):
+        raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
+    r2 = x * x + y * y
+    cos_q2 = (r2 - p.l1 * p.l1 - p.l2 * p.l2) / (2.0 * p.l1 * p.l2)
+    tol = 1e-12
+    if not -1.0 - tol <= cos_q2 <= 1.0 + tol:
+        inner, outer = p.reach_m
+        raise UnreachableError(
+            f"point ({x:.6g}, {y:.6g}) m is at radius {math.sqrt(r2):.6g} m, outside the "
+            f"reachable annulus [{inner:.6g}, {outer:.6g}] m"
+        )
+    cos_q2 = min(1.0, max(-1.0, cos_q2))
+    q2 = elbow * math.acos(cos_q2)
+    q1 = math.atan2(y, x) - math.atan2(p.l2 * math.sin(q2), p.l1 + p.l2 * cos_q2)
+    return q1, q2

@@ -1,0 +1,55 @@
+"""Lumped model uncertainty and actuator faults of eqs (7)-(9) with the Section 5.1 choices.
+
+The plant is M qdd + C qd + G + phi(q, qd) = tau + f (eq 7), with f = gamma(t - T_f) phi_f.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+def lumped_uncertainty(
+    q1: float, q2: float, dq1: float, dq2: float, scale: float = 1.0
+) -> tuple[float, float]:
+    """Lumped uncertainty phi(q, qd) of Section 5.1 [N m], multiplied by ``scale``.
+
+    phi1 = 0.5 dq1 + sin(3 q1) + 0.5 sin(dq1); phi2 = 1.3 dq2 - 1.8 sin(2 q2) + 1.1 sin(dq2).
+    """
+    phi1 = 0.5 * dq1 + math.sin(3.0 * q1) + 0.5 * math.sin(dq1)
+    phi2 = 1.3 * dq2 - 1.8 * math.sin(2.0 * q2) + 1.1 * math.sin(dq2)
+    return scale * phi1, scale * phi2
+
+
+def fault_profile(t: float, onset_time_s: float, evolution_rate_per_s: float) -> float:
+    """Time profile gamma_i(t - T_f) of eq (9): 0 before T_f, 1 - exp(-sigma (t - T_f)) after."""
+    if t < onset_time_s:
+        return 0.0
+    return 1.0 - math.exp(-evolution_rate_per_s * (t - onset_time_s))
+
+
+def fault_vector(q1: float, q2: float, dq1: float, dq2: float) -> float:
+    """The fault function of Section 5.1: 30 sin(q1 q2) + 4 cos(dq1 dq2) + 15 cos(dq1 dq2) [N m]."""
+    return 30.0 * math.sin(q1 * q2) + 19.0 * math.cos(dq1 * dq2)
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorFault:
+    """Per-joint actuator fault f_i = scale_i gamma_i(t - T_f,i) phi_f(q, qd) (eqs 7-9).
+
+    The paper applies phi_f to joint 1 and nothing to joint 2: ``magnitude_scale = (1, 0)``.
+    """
+
+    onset_time_s: tuple[float, float] = (1.5, 1.5)
+    evolution_rate_per_s: tuple[float, float] = (10.0, 10.0)
+    magnitude_scale: tuple[float, float] = (1.0, 0.0)
+
+    def torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> tuple[float, float]:
+        """Fault torque f(t, q, qd) added to the actuator torque [N m]."""
+        s1, s2 = self.magnitude_scale
+        g1 = fault_profile(t, self.onset_time_s[0], self.evolution_rate_per_s[0]) * s1
+        g2 = fault_profile(t, self.onset_time_s[1], self.evolution_rate_per_s[1]) * s2
+        if g1 == 0.0 and g2 == 0.0:
+            return 0.0, 0.0
+        phi_f = fault_vector(q1, q2, dq1, dq2)
+        return g1 * phi_f, g2 * phi_f

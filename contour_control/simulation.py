@@ -1,0 +1,253 @@
+"""Deterministic fixed-step closed-loop simulation of the arm under a controller.
+
+Two modes (``SimulationConfig.mode``):
+
+* ``continuous``: controller and plant integrated together by RK4 with the fine
+  ``integration_step_s``, the controller evaluated at every RK4 stage and its internal state
+  (integral, K-hat) integrated with the plant: the idealised continuous-time loop of a
+  Simulink-style study such as the paper's.
+* ``sampled``: the controller runs once per ``control_period_s`` (1 ms for a 1 kHz loop), its
+  torque held between samples (zero-order hold) while the plant is sub-stepped by RK4 with
+  ``integration_step_s``: what a digital loop on the rig does.
+
+A run that leaves the admissible region (non-finite state, |dq| > ``MAX_SPEED_RAD_S`` or a
+joint error beyond ``MAX_JOINT_ERROR_RAD``) stops early and is reported ``stable = False``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from contour_control.contour import contour_error
+from contour_control.control.base import JointController
+from contour_control.model.plant import Plant
+from contour_control.model.two_link import forward_kinematics
+from contour_control.params import SimulationConfig
+from contour_control.reference import ReferenceSample, Trajectory
+
+MAX_SPEED_RAD_S = 1.0e3
+MAX_JOINT_ERROR_RAD = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Logged time series (one row per log sample) and the outcome.
+
+    Arrays: t (n,), q, dq, q_ref, dq_ref (n, 2) [rad, rad/s], xy, xy_ref (n, 2) [m],
+    torque (n, 2) applied torque [N m], contour_error (n,) [m] (eq 40 against the current
+    reference segment), adaptive_estimate (n, 2) [N m] (NaN for non-adaptive controllers).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    q_ref: np.ndarray
+    dq_ref: np.ndarray
+    xy: np.ndarray
+    xy_ref: np.ndarray
+    torque: np.ndarray
+    contour_error: np.ndarray
+    adaptive_estimate: np.ndarray
+    stable: bool
+    message: str
+
+    @property
+    def joint_error(self) -> np.ndarray:
+        """e = q - q_d (eq 10), (n, 2) [rad]."""
+        return self.q - self.q_ref
+
+
+def _steps(period: float, step: float, name: str) -> int:
+    n = round(period / step)
+    if n < 1 or abs(n * step - period) > 1e-9 * period:
+        raise ValueError(f"{name} ({period}) is not a whole multiple of the step ({step})")
+    return n
+
+
+class _Log:
+    """Preallocated log arrays filled row by row."""
+
+    def __init__(self, n: int) -> None:
+        self.n = 0
+        self.rows = np.full((n, 18), np.nan)
+
+    def record(
+        self,
+        t: float,
+        x: tuple[float, float, float, float],
+        ref: ReferenceSample,
+        tau: tuple[float, float],
+        plant: Plant,
+        khat: tuple[float, float] | None,
+    ) -> None:
+        px, py = forward_kinematics(plant.arm, x[0], x[1])
+        eps = contour_error(px, py, ref)[0]
+        k1, k2 = khat if khat is not None else (math.nan, math.nan)
+        self.rows[self.n] = (
+            t, x[0], x[1], x[2], x[3], ref.q1, ref.q2, ref.dq1, ref.dq2,
+            px, py, ref.x, ref.y, tau[0], tau[1], eps, k1, k2,
+        )  # fmt: skip
+        self.n += 1
+
+    def result(self, stable: bool, message: str) -> SimulationResult:
+        r = self.rows[: self.n]
+        return SimulationResult(
+            t=r[:, 0].copy(),
+            q=r[:, 1:3].copy(),
+            dq=r[:, 3:5].copy(),
+            q_ref=r[:, 5:7].copy(),
+            dq_ref=r[:, 7:9].copy(),
+            xy=r[:, 9:11].copy(),
+            xy_ref=r[:, 11:13].copy(),
+            torque=r[:, 13:15].copy(),
+            contour_error=r[:, 15].copy(),
+            adaptive_estimate=r[:, 16:18].copy(),
+            stable=stable,
+            message=message,
+        )
+
+
+def _admissible(x: tuple[float, float, float, float], ref: ReferenceSample) -> str:
+    """Empty when the state is admissible, else the reason it is not."""
+    if not all(math.isfinite(v) for v in x):
+        return "state became non-finite"
+    if abs(x[2]) > MAX_SPEED_RAD_S or abs(x[3]) > MAX_SPEED_RAD_S:
+        return f"joint speed exceeded {MAX_SPEED_RAD_S:g} rad/s"
+    if abs(x[0] - ref.q1) > MAX_JOINT_ERROR_RAD or abs(x[1] - ref.q2) > MAX_JOINT_ERROR_RAD:
+        return f"joint error exceeded {MAX_JOINT_ERROR_RAD:.3g} rad"
+    return ""
+
+
+def reference_grid(trajectory: Trajectory, step: float, n: int) -> list[ReferenceSample]:
+    """The reference at t = k * step for k = 0 .. n - 1 (sampled once, reused by every run)."""
+    return [trajectory.sample(k * step) for k in range(n)]
+
+
+def simulate(
+    plant: Plant,
+    controller: JointController,
+    trajectory: Trajectory,
+    config: SimulationConfig,
+    grid: list[ReferenceSample] | None = None,
+) -> SimulationResult:
+    """Run the closed loop from ``config.initial_*`` for ``config.duration_s``.
+
+    ``grid`` may hold a precomputed :func:`reference_grid` with the spacing this mode needs
+    (``half_step(config)``); it saves resampling the trajectory when several controllers run
+    on the same reference.
+    """
+    controller.reset()
+    if config.mode == "continuous":
+        return _simulate_continuous(plant, controller, trajectory, config, grid)
+    return _simulate_sampled(plant, controller, trajectory, config, grid)
+
+
+def grid_spacing(config: SimulationConfig) -> tuple[float, int]:
+    """(spacing, count) of the reference samples a run needs."""
+    if config.mode == "continuous":
+        spacing = 0.5 * config.integration_step_s
+    else:
+        spacing = config.control_period_s
+    return spacing, round(config.duration_s / spacing) + 1
+
+
+def _simulate_sampled(
+    plant: Plant,
+    controller: JointController,
+    trajectory: Trajectory,
+    config: SimulationConfig,
+    grid: list[ReferenceSample] | None,
+) -> SimulationResult:
+    tc = config.control_period_s
+    h = config.integration_step_s
+    n_sub = _steps(tc, h, "control_period_s")
+    n_ctrl = round(config.duration_s / tc)
+    log_every = max(1, round(config.log_period_s / tc))
+    if grid is None:
+        grid = reference_grid(trajectory, tc, n_ctrl + 1)
+    log = _Log(n_ctrl // log_every + 1)
+    x = (*config.initial_q_rad, *config.initial_dq_rad_s)
+    for k in range(n_ctrl + 1):
+        t = k * tc
+        ref = grid[k]
+        reason = _admissible(x, ref)
+        if reason:
+            return log.result(False, f"t = {t:.4f} s: {reason}")
+        tau = controller.step(t, (x[0], x[1]), (x[2], x[3]), ref, tc)
+        if k % log_every == 0:
+            log.record(t, x, ref, plant.applied_torque(*tau), plant,
+                       controller.adaptive_estimate(controller.state))  # fmt: skip
+        if k == n_ctrl:
+            break
+        for j in range(n_sub):
+            x = plant.rk4_step(t + j * h, x, tau[0], tau[1], h)
+    return log.result(True, "completed")
+
+
+def _simulate_continuous(
+    plant: Plant,
+    controller: JointController,
+    trajectory: Trajectory,
+    config: SimulationConfig,
+    grid: list[ReferenceSample] | None,
+) -> SimulationResult:
+    h = config.integration_step_s
+    n = round(config.duration_s / h)
+    log_every = _steps(config.log_period_s, h, "log_period_s")
+    if grid is None:
+        grid = reference_grid(trajectory, 0.5 * h, 2 * n + 1)
+    log = _Log(n // log_every + 1)
+    x = (*config.initial_q_rad, *config.initial_dq_rad_s)
+    z = controller.state
+    evaluate = controller.evaluate
+    sat = plant.applied_torque
+    acc = plant.acceleration
+    hh = 0.5 * h
+    s6 = h / 6.0
+    for k in range(n + 1):
+        t = k * h
+        r0 = grid[2 * k]
+        reason = _admissible(x, r0)
+        if reason:
+            return log.result(False, f"t = {t:.4f} s: {reason}")
+        q1, q2, w1, w2 = x
+        t1, t2, dz1 = evaluate(t, (q1, q2), (w1, w2), r0, z)
+        if k % log_every == 0:
+            log.record(t, x, r0, sat(t1, t2), plant, controller.adaptive_estimate(z))
+        if k == n:
+            break
+        rm, r1 = grid[2 * k + 1], grid[2 * k + 2]
+        a1, a2 = acc(t, q1, q2, w1, w2, *sat(t1, t2))
+        # stage 2
+        qb1, qb2, wb1, wb2 = q1 + hh * w1, q2 + hh * w2, w1 + hh * a1, w2 + hh * a2
+        zb = tuple(zi + hh * d for zi, d in zip(z, dz1))
+        t1, t2, dz2 = evaluate(t + hh, (qb1, qb2), (wb1, wb2), rm, zb)
+        b1, b2 = acc(t + hh, qb1, qb2, wb1, wb2, *sat(t1, t2))
+        # stage 3
+        qc1, qc2, wc1, wc2 = q1 + hh * wb1, q2 + hh * wb2, w1 + hh * b1, w2 + hh * b2
+        zc = tuple(zi + hh * d for zi, d in zip(z, dz2))
+        t1, t2, dz3 = evaluate(t + hh, (qc1, qc2), (wc1, wc2), rm, zc)
+        c1, c2 = acc(t + hh, qc1, qc2, wc1, wc2, *sat(t1, t2))
+        # stage 4
+        qd1, qd2, wd1, wd2 = q1 + h * wc1, q2 + h * wc2, w1 + h * c1, w2 + h * c2
+        zd = tuple(zi + h * d for zi, d in zip(z, dz3))
+        t1, t2, dz4 = evaluate(t + h, (qd1, qd2), (wd1, wd2), r1, zd)
+        d1, d2 = acc(t + h, qd1, qd2, wd1, wd2, *sat(t1, t2))
+        x = (
+            q1 + s6 * (w1 + 2.0 * wb1 + 2.0 * wc1 + wd1),
+            q2 + s6 * (w2 + 2.0 * wb2 + 2.0 * wc2 + wd2),
+            w1 + s6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+            w2 + s6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
+        )
+        if z:
+            z = controller.constrain(
+                tuple(
+                    zi + s6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                    for zi, k1, k2, k3, k4 in zip(z, dz1, dz2, dz3, dz4)
+                )
+            )
+    controller.state = z
+    return log.result(True, "completed")
