@@ -36,7 +36,11 @@ class ConfigError(ValueError):
     def __init__(self, source: str, key: str, message: str) -> None:
         self.source = source
         self.key = key
+        self.message = message
         super().__init__(f"{source}: {key}: {message}")
+
+    def __reduce__(self) -> tuple:
+        return ConfigError, (self.source, self.key, self.message)
 
 
 class Section:

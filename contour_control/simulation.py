@@ -30,6 +30,8 @@ from contour_control.reference import ReferenceSample, Trajectory
 
 MAX_SPEED_RAD_S = 1.0e3
 MAX_JOINT_ERROR_RAD = 2.0 * math.pi
+ARITHMETIC_FAILURES = (OverflowError, ValueError, ZeroDivisionError)
+"""What a diverging run raises inside the closed forms (math.sin(inf), inf - inf, ...)."""
 
 
 @dataclass(frozen=True)
@@ -170,20 +172,24 @@ def _simulate_sampled(
         grid = reference_grid(trajectory, tc, n_ctrl + 1)
     log = _Log(n_ctrl // log_every + 1)
     x = (*config.initial_q_rad, *config.initial_dq_rad_s)
-    for k in range(n_ctrl + 1):
-        t = k * tc
-        ref = grid[k]
-        reason = _admissible(x, ref)
-        if reason:
-            return log.result(False, f"t = {t:.4f} s: {reason}")
-        tau = controller.step(t, (x[0], x[1]), (x[2], x[3]), ref, tc)
-        if k % log_every == 0:
-            log.record(t, x, ref, plant.applied_torque(*tau), plant,
-                       controller.adaptive_estimate(controller.state))  # fmt: skip
-        if k == n_ctrl:
-            break
-        for j in range(n_sub):
-            x = plant.rk4_step(t + j * h, x, tau[0], tau[1], h)
+    t = 0.0
+    try:
+        for k in range(n_ctrl + 1):
+            t = k * tc
+            ref = grid[k]
+            reason = _admissible(x, ref)
+            if reason:
+                return log.result(False, f"t = {t:.4f} s: {reason}")
+            tau = controller.step(t, (x[0], x[1]), (x[2], x[3]), ref, tc)
+            if k % log_every == 0:
+                log.record(t, x, ref, plant.applied_torque(*tau), plant,
+                           controller.adaptive_estimate(controller.state))  # fmt: skip
+            if k == n_ctrl:
+                break
+            for j in range(n_sub):
+                x = plant.rk4_step(t + j * h, x, tau[0], tau[1], h)
+    except ARITHMETIC_FAILURES as exc:
+        return log.result(False, f"t = {t:.4f} s: arithmetic failure ({exc})")
     return log.result(True, "completed")
 
 
@@ -207,47 +213,51 @@ def _simulate_continuous(
     acc = plant.acceleration
     hh = 0.5 * h
     s6 = h / 6.0
-    for k in range(n + 1):
-        t = k * h
-        r0 = grid[2 * k]
-        reason = _admissible(x, r0)
-        if reason:
-            return log.result(False, f"t = {t:.4f} s: {reason}")
-        q1, q2, w1, w2 = x
-        t1, t2, dz1 = evaluate(t, (q1, q2), (w1, w2), r0, z)
-        if k % log_every == 0:
-            log.record(t, x, r0, sat(t1, t2), plant, controller.adaptive_estimate(z))
-        if k == n:
-            break
-        rm, r1 = grid[2 * k + 1], grid[2 * k + 2]
-        a1, a2 = acc(t, q1, q2, w1, w2, *sat(t1, t2))
-        # stage 2
-        qb1, qb2, wb1, wb2 = q1 + hh * w1, q2 + hh * w2, w1 + hh * a1, w2 + hh * a2
-        zb = tuple(zi + hh * d for zi, d in zip(z, dz1))
-        t1, t2, dz2 = evaluate(t + hh, (qb1, qb2), (wb1, wb2), rm, zb)
-        b1, b2 = acc(t + hh, qb1, qb2, wb1, wb2, *sat(t1, t2))
-        # stage 3
-        qc1, qc2, wc1, wc2 = q1 + hh * wb1, q2 + hh * wb2, w1 + hh * b1, w2 + hh * b2
-        zc = tuple(zi + hh * d for zi, d in zip(z, dz2))
-        t1, t2, dz3 = evaluate(t + hh, (qc1, qc2), (wc1, wc2), rm, zc)
-        c1, c2 = acc(t + hh, qc1, qc2, wc1, wc2, *sat(t1, t2))
-        # stage 4
-        qd1, qd2, wd1, wd2 = q1 + h * wc1, q2 + h * wc2, w1 + h * c1, w2 + h * c2
-        zd = tuple(zi + h * d for zi, d in zip(z, dz3))
-        t1, t2, dz4 = evaluate(t + h, (qd1, qd2), (wd1, wd2), r1, zd)
-        d1, d2 = acc(t + h, qd1, qd2, wd1, wd2, *sat(t1, t2))
-        x = (
-            q1 + s6 * (w1 + 2.0 * wb1 + 2.0 * wc1 + wd1),
-            q2 + s6 * (w2 + 2.0 * wb2 + 2.0 * wc2 + wd2),
-            w1 + s6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
-            w2 + s6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
-        )
-        if z:
-            z = controller.constrain(
-                tuple(
-                    zi + s6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-                    for zi, k1, k2, k3, k4 in zip(z, dz1, dz2, dz3, dz4)
-                )
+    t = 0.0
+    try:
+        for k in range(n + 1):
+            t = k * h
+            r0 = grid[2 * k]
+            reason = _admissible(x, r0)
+            if reason:
+                return log.result(False, f"t = {t:.4f} s: {reason}")
+            q1, q2, w1, w2 = x
+            t1, t2, dz1 = evaluate(t, (q1, q2), (w1, w2), r0, z)
+            if k % log_every == 0:
+                log.record(t, x, r0, sat(t1, t2), plant, controller.adaptive_estimate(z))
+            if k == n:
+                break
+            rm, r1 = grid[2 * k + 1], grid[2 * k + 2]
+            a1, a2 = acc(t, q1, q2, w1, w2, *sat(t1, t2))
+            # stage 2
+            qb1, qb2, wb1, wb2 = q1 + hh * w1, q2 + hh * w2, w1 + hh * a1, w2 + hh * a2
+            zb = tuple(zi + hh * d for zi, d in zip(z, dz1))
+            t1, t2, dz2 = evaluate(t + hh, (qb1, qb2), (wb1, wb2), rm, zb)
+            b1, b2 = acc(t + hh, qb1, qb2, wb1, wb2, *sat(t1, t2))
+            # stage 3
+            qc1, qc2, wc1, wc2 = q1 + hh * wb1, q2 + hh * wb2, w1 + hh * b1, w2 + hh * b2
+            zc = tuple(zi + hh * d for zi, d in zip(z, dz2))
+            t1, t2, dz3 = evaluate(t + hh, (qc1, qc2), (wc1, wc2), rm, zc)
+            c1, c2 = acc(t + hh, qc1, qc2, wc1, wc2, *sat(t1, t2))
+            # stage 4
+            qd1, qd2, wd1, wd2 = q1 + h * wc1, q2 + h * wc2, w1 + h * c1, w2 + h * c2
+            zd = tuple(zi + h * d for zi, d in zip(z, dz3))
+            t1, t2, dz4 = evaluate(t + h, (qd1, qd2), (wd1, wd2), r1, zd)
+            d1, d2 = acc(t + h, qd1, qd2, wd1, wd2, *sat(t1, t2))
+            x = (
+                q1 + s6 * (w1 + 2.0 * wb1 + 2.0 * wc1 + wd1),
+                q2 + s6 * (w2 + 2.0 * wb2 + 2.0 * wc2 + wd2),
+                w1 + s6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+                w2 + s6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
             )
+            if z:
+                z = controller.constrain(
+                    tuple(
+                        zi + s6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                        for zi, k1, k2, k3, k4 in zip(z, dz1, dz2, dz3, dz4)
+                    )
+                )
+    except ARITHMETIC_FAILURES as exc:
+        return log.result(False, f"t = {t:.4f} s: arithmetic failure ({exc})")
     controller.state = z
     return log.result(True, "completed")

@@ -1,0 +1,103 @@
+# A hand-made contour with arcs: a 0.12 m x 0.08 m rectangle centred at (0.22, 0.12) m with
+# 0.02 m corner radii, traversed counter-clockwise from the middle of the bottom edge, so the start and the
+# stop happen on a straight line.
+# It lies at 0.19 .. 0.32 m from the shoulder (reach 0.4 m), so |sin q2| >= 0.83 throughout:
+# well away from the singular boundary. Lines and arcs meet tangentially, so the parabolic
+# profile changes speed along the path and the reference never leaves it (docs/planning.md).
+# Controller, plant and simulation: the 1 kHz gain set of config/simulation_1khz.yaml, starting
+# at rest on the path.
+/**:
+  ros__parameters:
+    arm:
+      masses_kg: [1.0, 1.0]
+      link_lengths_m: [0.2, 0.2]
+      com_distances_m: [0.1, 0.1]
+      inertias_kgm2: [0.64, 0.16]
+      gravity_mps2: 9.8
+      joint_names: [joint1, joint2]
+
+planner_node:
+  ros__parameters:
+    path:
+      unit_m: 0.01            # waypoints in centimetres
+      x: [22.0, 26.0, 28.0, 28.0, 26.0, 18.0, 16.0, 16.0, 18.0, 22.0]
+      y: [8.0, 8.0, 10.0, 14.0, 16.0, 16.0, 14.0, 10.0, 8.0, 8.0]
+      segment_types: [line, arc_ccw, line, arc_ccw, line, arc_ccw, line, arc_ccw, line]
+      arc_centre_x: [0.0, 26.0, 0.0, 26.0, 0.0, 18.0, 0.0, 18.0, 0.0]   # ignored for lines
+      arc_centre_y: [0.0, 10.0, 0.0, 14.0, 0.0, 14.0, 0.0, 10.0, 0.0]
+    planner:
+      profile: parabolic
+      elbow: 1
+      timing: speed           # 0.125 m/s along 0.366 m: 2.93 s
+      segment_speeds_mps: [0.125]
+      blend: acceleration
+      max_acceleration_mps2: 2.0   # tangential; arcs add v^2 / R = 0.78 m/s^2 centripetal
+      start: rest
+      end: rest
+      singularity_margin: 0.05
+      table_period_s: 0.001
+      precompensation:
+        mode: none            # none | joint_lead
+        lead_time_s: [0.0, 0.0]
+
+controller_node:
+  ros__parameters:
+    controller:
+      type: ccc_antsmc
+      model_coriolis: textbook     # the controller's Coriolis model: textbook | paper
+      gain_scale_nm_per_unit: 1.0  # the simulation gains are in N m
+    pid:                           # omega_n = 40 rad/s, zeta = 1 on the nominal M11, M22
+      kp: [1440.0, 272.0]
+      ki: [5760.0, 1088.0]
+      kd: [72.0, 13.6]
+      integral_limit_rad_s: [1.0, 1.0]
+    surface:                       # eq (11): surface slope at e = 0 about 110 1/s
+      c1: [5.0, 5.0]
+      c2: [5.0, 5.0]
+      eta: [0.5, 0.5]
+      alpha: 3
+      beta: 5
+      singularity_threshold_rad: 0.01
+    switching:
+      upsilon: [180.0, 34.0]       # upsilon_i dt / M_ii = 0.2
+      norm: elementwise            # |s| in eq (20)/(26): elementwise | euclidean
+    ntsmc:
+      uncertainty_bound_nm: 55.0   # a-priori ||phi|| + ||f|| for |dq| <= 2 rad/s (docs/model.md)
+    antsmc:
+      xi: 2000.0
+      adaptive_law: lyapunov       # lyapunov (dK/dt = -xi s) | paper (eq 25 as printed)
+      switching_gain: upsilon      # the undefined k-hat of eq (26): upsilon | estimate_norm
+      estimate_limit_nm: [60.0, 20.0]
+    ccc:                           # eq (41): Kp [N/m], Kd [N s/m]
+      kp: 5000.0
+      kd: 100.0
+      sign: negative_feedback      # negative_feedback | paper (eq 42 as printed)
+    model_error:
+      mass_scale: [1.0, 1.0]
+      inertia_scale: [1.0, 1.0]
+
+bridge_node:
+  ros__parameters:
+    plant:
+      coriolis: textbook
+      torque_saturation: true      # sized to cover the 49 N m fault on joint 1
+      torque_limit_nm: [80.0, 20.0]
+    uncertainty:
+      scale: 1.0
+    fault:
+      onset_time_s: [1.5, 1.5]
+      evolution_rate_per_s: [10.0, 10.0]   # not given in the paper (docs/model.md)
+      magnitude_scale: [1.0, 0.0]          # phi_f acts on joint 1 only (Section 5.1)
+
+contour_sim:
+  ros__parameters:
+    simulation:
+      mode: sampled
+      duration_s: 3.0
+      integration_step_s: 1.0e-4   # plant RK4 sub-step
+      control_period_s: 1.0e-3     # the 1 kHz loop
+      log_period_s: 1.0e-3
+      initial_q_rad: [-0.596855, 1.891253]   # IK of the path's start: at rest on the path
+      initial_dq_rad_s: [0.0, 0.0]
+    metrics:
+      transient_cut_s: 0.5

@@ -1,0 +1,99 @@
+"""The contour-sim command line as a user meets it: tables, JSON, errors, plots."""
+
+from __future__ import annotations
+
+import copy
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from contour_control.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+BASE = yaml.safe_load((REPO / "config" / "simulation.yaml").read_text())
+
+
+def _short_config(tmp_path: Path, **simulation: object) -> Path:
+    """The paper's scenario cut to 0.6 s so that a CLI test runs in about a second."""
+    data = copy.deepcopy(BASE)
+    sim = data["contour_sim"]["ros__parameters"]["simulation"]
+    sim.update({"duration_s": 0.6, **simulation})
+    data["contour_sim"]["ros__parameters"]["metrics"]["transient_cut_s"] = 0.3
+    target = tmp_path / "short.yaml"
+    target.write_text(yaml.safe_dump(data))
+    return target
+
+
+def test_json_records_have_the_documented_fields(tmp_path: Path, capsys) -> None:
+    cfg = _short_config(tmp_path)
+    assert main(["--config", str(cfg), "--json", "--path", "raw", "--workers", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    records = out["results"]
+    assert [r["controller"] for r in records] == ["pid", "ntsmc", "antsmc", "ccc_antsmc"]
+    for r in records:
+        assert r["path"] == "raw" and r["stable"] is True
+        assert len(r["rms_joint_error_rad"]) == 2 and len(r["peak_torque_nm"]) == 2
+        assert 0 < r["steady_rms_contour_error_m"] < r["max_contour_error_m"]
+    # the paper's finding that survives: PID is worst on contour error
+    pid = records[0]["rms_contour_error_m"]
+    assert all(pid > r["rms_contour_error_m"] for r in records[1:])
+
+
+def test_diverging_run_is_reported_not_raised(tmp_path: Path, capsys) -> None:
+    # The paper's PID gains as a 1 ms sampled loop: Kd dt / M22 = 3.8 > 2.
+    cfg = _short_config(tmp_path, mode="sampled", integration_step_s=1e-4)
+    code = main(["--config", str(cfg), "--json", "--path", "raw", "--controller", "pid"])
+    assert code == 0
+    (record,) = json.loads(capsys.readouterr().out)["results"]
+    assert record["stable"] is False
+    assert record["rms_contour_error_m"] is None
+    assert "t = " in record["message"]
+
+
+def test_table_prints_ours_beside_the_papers(tmp_path: Path, capsys) -> None:
+    cfg = _short_config(tmp_path)
+    assert main(["--config", str(cfg), "--path", "raw", "--controller", "pid"]) == 0
+    out = capsys.readouterr().out
+    assert "Table 1 (raw path" in out
+    assert "0.0461" in out  # the paper's PID joint-1 figure next to ours
+    assert "Steady part (t >= 0.3 s)" in out
+
+
+def test_bad_config_exits_2_with_the_key_and_no_traceback(tmp_path: Path) -> None:
+    data = copy.deepcopy(BASE)
+    data["controller_node"]["ros__parameters"]["surface"]["alpha"] = 4
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    proc = subprocess.run(
+        [sys.executable, "-m", "contour_control.cli", "--config", str(bad)],
+        capture_output=True, text=True, cwd=REPO, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert "surface.alpha" in proc.stderr and "odd" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_unreachable_path_exits_2_naming_the_waypoint(tmp_path: Path, capsys) -> None:
+    data = copy.deepcopy(BASE)
+    data["planner_node"]["ros__parameters"]["path"]["x"] = [3.0, 1.0, 1.0, 9.0]
+    bad = tmp_path / "far.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    assert main(["--config", str(bad), "--path", "raw"]) == 2
+    err = capsys.readouterr().err
+    assert "path.x[3]" in err
+
+
+@pytest.mark.parametrize("path", ["raw", "parabolic"])
+def test_plots_are_written(tmp_path: Path, path: str, capsys) -> None:
+    cfg = _short_config(tmp_path)
+    out_dir = tmp_path / "plots"
+    args = ["--config", str(cfg), "--path", path, "--controller", "antsmc", "--plots"]
+    assert main([*args, str(out_dir)]) == 0
+    names = {p.name for p in out_dir.glob("*.png")}
+    for figure in ("joint_tracking", "joint_errors", "contour", "contour_error", "torque"):
+        assert f"{path}_{figure}.png" in names
+    assert all(p.stat().st_size > 10_000 for p in out_dir.glob("*.png"))
