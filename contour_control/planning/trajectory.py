@@ -233,6 +233,11 @@ class PlannedTrajectory:
             self.sample(t)
 
     @property
+    def breakpoints_s(self) -> tuple[float, ...]:
+        """Times [s] where a piece starts: the acceleration may jump there, nowhere else."""
+        return tuple(self._t0)
+
+    @property
     def vertices_m(self) -> list[tuple[float, float]]:
         """The raw path as a polyline [m] (arcs sampled), e.g. for plots."""
         return self.path.polyline()
