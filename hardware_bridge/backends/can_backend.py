@@ -1,0 +1,366 @@
+"""CANopen CiA 402 drives in torque mode (``backend.type: can``), one node per joint.
+
+Built on the ``canopen`` library: one :class:`canopen.Network` per bus (joints may sit on
+different channels), :class:`canopen.RemoteNode` per drive with the object dictionary of
+:mod:`hardware_bridge.cia402`, NMT, SDO for set-up, PDOs and SYNC for the cycle, and EMCY
+callbacks. The CiA 402 state machine is stepped one SYNC at a time with canopen's State402
+tables rather than BaseNode402's blocking ``state`` setter, so enabling is deterministic in
+SYNC cycles and never busy-waits.
+
+Cycle (:meth:`CanBackend.read_state`): SYNC on every bus, then wait up to
+``response_timeout_s`` for each drive's TPDOs. :meth:`CanBackend.write_torque` sends each
+drive's RPDO (controlword, target torque), which the drive applies at the next SYNC.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+import can
+import canopen
+from canopen.emcy import EmcyError
+from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from hardware_bridge import cia402
+from hardware_bridge.backends.base import Backend, BackendError, JointSample, check_torque
+from hardware_bridge.config import CAN_OP_MODE_CODES, BridgeConfig
+from hardware_bridge.protocol import scalings
+
+CW_ENABLED = 0x000F
+CW_SHUTDOWN = 0x0006
+#: python-can / SocketCAN error-frame class bit for bus-off (linux/can/error.h CAN_ERR_BUSOFF).
+CAN_ERR_BUSOFF = 0x00000040
+_BUS_ERRORS = (can.CanError, RuntimeError, OSError)
+
+BusFactory = Callable[[str, str, int], can.BusABC]
+
+
+def default_bus_factory(interface: str, channel: str, bitrate: int) -> can.BusABC:
+    """A python-can bus; ``virtual`` ignores the bit rate."""
+    if interface == "virtual":
+        return can.Bus(interface=interface, channel=channel)
+    return can.Bus(interface=interface, channel=channel, bitrate=bitrate)
+
+
+class _ErrorFrames(can.Listener):
+    """Counts error frames on the canopen Network's own Notifier (a bus feeds one Notifier)."""
+
+    def __init__(self, backend: CanBackend) -> None:
+        self.backend = backend
+
+    def on_message_received(self, msg: can.Message) -> None:
+        if msg.is_error_frame:
+            self.backend._on_error_frame(msg)
+
+    def stop(self) -> None:
+        """Nothing to release."""
+
+
+class CanBackend(Backend):
+    """Host side of the CAN link; see the module docstring for the cycle.
+
+    Parameters
+    ----------
+    config : ``backend.can`` (interface, channels, bit rate, node ids, op mode, timeouts)
+        and ``backend.drive`` (SI <-> drive units).
+    bus_factory : ``(interface, channel, bitrate) -> can.BusABC``; tests inject one to get
+        at the buses (to fail them), the rig uses the default (SocketCAN).
+    clock : monotonic time source for response deadlines only.
+    """
+
+    def __init__(self, config: BridgeConfig, bus_factory: BusFactory = default_bus_factory,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__()
+        self.config = config
+        self.cfg = config.can
+        self.scaling = scalings(config.drive)
+        self._factory = bus_factory
+        self._clock = clock
+        self.networks: dict[str, canopen.Network] = {}
+        self.nodes: list[canopen.RemoteNode] = []
+        self._cv = threading.Condition()
+        self._values: list[dict[int, int]] = [{}, {}]
+        self._fresh: list[set[int]] = [set(), set()]
+        self._required: list[set[int]] = [set(), set()]
+        self._misses = [0, 0]
+        self._cw = [0, 0]
+        self._pending_fault: str | None = None
+        self._syncs = 0
+        self._last = JointSample(0.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), False)
+
+    # --- set-up -------------------------------------------------------------------------
+    def open(self) -> None:
+        cc = self.cfg
+        try:
+            for ch in dict.fromkeys(cc.channels):
+                net = canopen.Network(self._factory(cc.interface, ch, cc.bitrate))
+                net.listeners.append(_ErrorFrames(self))
+                net.connect()
+                self.networks[ch] = net
+            for j in range(2):
+                self.nodes.append(self._setup_node(j))
+        except (can.CanError, OSError, ValueError) as exc:
+            self.close()
+            raise BackendError(f"can: cannot open {cc.interface} {list(cc.channels)}: {exc}"
+                               ) from exc
+        except (SdoCommunicationError, SdoAbortedError) as exc:
+            self.close()
+            raise BackendError(f"can: drive set-up failed: {exc}") from exc
+
+    def _setup_node(self, j: int) -> canopen.RemoteNode:
+        cc = self.cfg
+        drive = self.config.drive
+        node_id = cc.node_ids[j]
+        od = cia402.object_dictionary(node_id, round(drive.rated_torque_nm[j] * 1000),
+                                      drive.max_torque_permille[j])
+        node = canopen.RemoteNode(node_id, od)
+        node.sdo.RESPONSE_TIMEOUT = cc.sdo_timeout_s
+        self.networks[cc.channels[j]].add_node(node)
+        node.nmt.state = "PRE-OPERATIONAL"
+        try:
+            supported = node.sdo[cia402.SUPPORTED_MODES].raw
+        except SdoCommunicationError as exc:
+            raise SdoCommunicationError(
+                f"node {node_id} on {cc.channels[j]} does not answer SDO ({exc})") from exc
+        mode = CAN_OP_MODE_CODES[cc.op_mode]
+        if not supported & (1 << (mode - 1)):
+            raise BackendError(f"can: node {node_id} does not support op mode {cc.op_mode} "
+                               f"(0x6502 = 0x{supported:08X})")
+        if cc.configure_pdos:
+            for number, entries in cia402.RPDO_MAP.items():
+                _configure(node.rpdo[number], cia402.RPDO_BASE[number - 1] + node_id, entries)
+            for number, entries in cia402.TPDO_MAP.items():
+                _configure(node.tpdo[number], cia402.TPDO_BASE[number - 1] + node_id, entries)
+        else:
+            node.rpdo.read()
+            node.tpdo.read()
+        node.sdo[cia402.MAX_TORQUE].raw = drive.max_torque_permille[j]
+        node.sdo[cia402.RATED_TORQUE].raw = round(drive.rated_torque_nm[j] * 1000)
+        node.sdo[cia402.MODES_OF_OPERATION].raw = mode
+        required = set()
+        for number, pdo in node.tpdo.map.items():
+            if pdo.enabled and pdo.trans_type is not None and pdo.trans_type <= 240:
+                required.add(number)
+                pdo.add_callback(lambda m, j=j, n=number: self._on_tpdo(j, n, m))
+        mapped = {v.index for n in required for v in node.tpdo[n].map}
+        for index in (cia402.STATUSWORD, cia402.POSITION_ACTUAL, cia402.VELOCITY_ACTUAL):
+            if index not in mapped:
+                raise BackendError(f"can: node {node_id}: object 0x{index:04X} is not in a "
+                                   "synchronous TPDO")
+        rpdo_idx = {v.index for p in node.rpdo.map.values() if p.enabled for v in p.map}
+        for index in (cia402.CONTROLWORD, cia402.TARGET_TORQUE):
+            if index not in rpdo_idx:
+                raise BackendError(f"can: node {node_id}: object 0x{index:04X} is not in an "
+                                   "RPDO")
+        self._required[j] = required
+        node.emcy.add_callback(lambda e, j=j: self._on_emcy(j, e))
+        node.nmt.state = "OPERATIONAL"
+        return node
+
+    # --- callbacks (Notifier thread) ----------------------------------------------------
+    def _on_tpdo(self, j: int, number: int, pdo: canopen.pdo.PdoMap) -> None:
+        values = {v.index: v.raw for v in pdo.map}
+        with self._cv:
+            self._values[j].update(values)
+            self._fresh[j].add(number)
+            self.counters.frames_received += 1
+            self._cv.notify_all()
+
+    def _on_emcy(self, j: int, err: EmcyError) -> None:
+        if err.code & 0xFF00 == 0:
+            return  # error reset / no error
+        with self._cv:
+            self.counters.emergencies += 1
+            if self._pending_fault is None:
+                self._pending_fault = (f"can: EMCY 0x{err.code:04X} ({err.get_desc()}) from "
+                                       f"node {self.cfg.node_ids[j]} (joint {j + 1})")
+            self._cv.notify_all()
+
+    def _on_error_frame(self, msg: can.Message) -> None:
+        with self._cv:
+            self.counters.bus_errors += 1
+            if msg.arbitration_id & CAN_ERR_BUSOFF and self._pending_fault is None:
+                self._pending_fault = "can: bus-off reported by the interface"
+
+    def _check_pending(self) -> None:
+        with self._cv:
+            reason, self._pending_fault = self._pending_fault, None
+        if reason is not None:
+            self.latch_fault(reason)
+
+    # --- bus access ---------------------------------------------------------------------
+    def _bus_failed(self, exc: BaseException) -> None:
+        self.counters.bus_errors += 1
+        self.latch_fault(f"can: bus error: {type(exc).__name__}: {exc}")
+
+    def _send_rpdos(self, torques: tuple[int, int], cws: tuple[int, int]) -> bool:
+        for j, node in enumerate(self.nodes):
+            pdo = node.rpdo[1]
+            pdo[cia402.CONTROLWORD].raw = cws[j]
+            pdo[cia402.TARGET_TORQUE].raw = torques[j]
+            pdo.transmit()
+            self.counters.frames_sent += 1
+            self._cw[j] = cws[j]
+        return True
+
+    def _sync(self) -> bool:
+        """SYNC every bus and wait for the TPDOs; returns False on a bus error."""
+        with self._cv:
+            for j in range(2):
+                self._fresh[j].clear()
+        try:
+            for net in self.networks.values():
+                net.check()
+                net.sync.transmit()
+                self.counters.frames_sent += 1
+        except _BUS_ERRORS as exc:
+            self._bus_failed(exc)
+            return False
+        self._syncs += 1
+        deadline = self._clock() + self.cfg.response_timeout_s
+        with self._cv:
+            while not self._all_fresh():
+                remaining = deadline - self._clock()
+                if remaining <= 0.0:
+                    break
+                self._cv.wait(remaining)
+        return True
+
+    def _all_fresh(self) -> bool:
+        return all(self._required[j] <= self._fresh[j] for j in range(2))
+
+    # --- lifecycle ----------------------------------------------------------------------
+    def enable(self) -> None:
+        if self.fault is not None:
+            raise BackendError(f"can: fault latched: {self.fault}")
+        if not self.nodes:
+            raise BackendError("can: not open")
+        cws = [0, 0]
+        try:
+            for _ in range(self.cfg.enable_max_cycles):
+                self._send_rpdos((0, 0), (cws[0], cws[1]))
+                if not self._sync():
+                    break
+                self._check_pending()
+                if self.fault is not None:
+                    break
+                done = True
+                for j in range(2):
+                    sw = self._values[j].get(cia402.STATUSWORD)
+                    nxt = 0 if sw is None else cia402.next_controlword(sw, cws[j])
+                    if nxt is None:
+                        cws[j] = CW_ENABLED
+                    else:
+                        cws[j] = nxt
+                        done = False
+                if done:
+                    self._misses = [0, 0]
+                    self._enabled = True
+                    return
+        except _BUS_ERRORS as exc:
+            self._bus_failed(exc)
+        states = [cia402.state_name(self._values[j].get(cia402.STATUSWORD, 0)) for j in range(2)]
+        reason = self.fault or f"drive states {states}"
+        self.disable()
+        raise BackendError(f"can: drives did not reach OPERATION ENABLED: {reason}")
+
+    def read_state(self) -> JointSample:
+        self._check_pending()
+        ok = bool(self.networks) and self._sync()
+        self._check_pending()
+        if not ok:
+            self._last = _invalid(self._last)
+            return self._last
+        fresh = [self._required[j] <= self._fresh[j] for j in range(2)]
+        for j in range(2):
+            if fresh[j]:
+                self._misses[j] = 0
+                continue
+            self.counters.missed_feedback += 1
+            self._misses[j] += 1
+            if self._enabled and self._misses[j] >= self.cfg.missed_feedback_limit:
+                self.latch_fault(f"can: no TPDO from node {self.cfg.node_ids[j]} for "
+                                 f"{self._misses[j]} SYNC periods")
+        if self._enabled:
+            for j in range(2):
+                if not fresh[j]:
+                    continue
+                state = cia402.state_name(self._values[j].get(cia402.STATUSWORD, 0))
+                if state != cia402.SW_OPERATION_ENABLED:
+                    self.counters.drive_dropouts += 1
+                    self.latch_fault(f"can: node {self.cfg.node_ids[j]} left OPERATION "
+                                     f"ENABLED (now {state})")
+                    break
+        with self._cv:
+            v0, v1 = dict(self._values[0]), dict(self._values[1])
+        s1, s2 = self.scaling
+        self._last = JointSample(
+            (self._syncs - 1) * self.config.period_s,
+            (s1.position_rad(v0.get(cia402.POSITION_ACTUAL, 0)),
+             s2.position_rad(v1.get(cia402.POSITION_ACTUAL, 0))),
+            (s1.velocity_rad_s(v0.get(cia402.VELOCITY_ACTUAL, 0)),
+             s2.velocity_rad_s(v1.get(cia402.VELOCITY_ACTUAL, 0))),
+            (s1.torque_nm(v0.get(cia402.TORQUE_ACTUAL, 0)),
+             s2.torque_nm(v1.get(cia402.TORQUE_ACTUAL, 0))),
+            all(fresh) and self.fault is None,
+        )
+        return self._last
+
+    def write_torque(self, tau_nm: Sequence[float]) -> None:
+        self._check_pending()
+        if not self.nodes:
+            return
+        tau = check_torque(tau_nm)
+        if tau is None or self.fault is not None or not self._enabled:
+            tau = (0.0, 0.0)
+        cw = CW_ENABLED if self._enabled and self.fault is None else CW_SHUTDOWN
+        s1, s2 = self.scaling
+        try:
+            self._send_rpdos((s1.permille(tau[0]), s2.permille(tau[1])), (cw, cw))
+        except _BUS_ERRORS as exc:
+            self._bus_failed(exc)
+
+    def disable(self) -> None:
+        """Zero torque and controlword 'shutdown' (power stage off), latched by one SYNC."""
+        was = self._enabled
+        self._enabled = False
+        if not self.nodes or not was:
+            return
+        try:
+            self._send_rpdos((0, 0), (CW_SHUTDOWN, CW_SHUTDOWN))
+            for net in self.networks.values():
+                net.sync.transmit()
+                self.counters.frames_sent += 1
+        except _BUS_ERRORS:
+            self.counters.bus_errors += 1
+
+    def close(self) -> None:
+        for node in self.nodes:
+            try:
+                node.nmt.state = "PRE-OPERATIONAL"
+            except _BUS_ERRORS:
+                pass
+        self.nodes = []
+        for net in self.networks.values():
+            try:
+                net.disconnect()
+            except _BUS_ERRORS:
+                pass
+        self.networks = {}
+
+
+def _configure(pdo: canopen.pdo.PdoMap, cob_id: int, entries: tuple[tuple[int, int], ...]
+               ) -> None:
+    pdo.clear()
+    for index, bits in entries:
+        pdo.add_variable(index, 0, bits)
+    pdo.cob_id = cob_id
+    pdo.trans_type = cia402.SYNC_TRANSMISSION
+    pdo.enabled = True
+    pdo.save()
+
+
+def _invalid(s: JointSample) -> JointSample:
+    return JointSample(s.t, s.position_rad, s.velocity_rad_s, s.effort_nm, False)

@@ -1,0 +1,79 @@
+"""A backend behind the safety layer: what the bridge node (and the tests) drive."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from hardware_bridge.backends.base import Backend, JointSample, shutdown
+from hardware_bridge.safety import ZERO, SafetyLayer
+
+
+class Bridge:
+    """One control cycle is ``read() -> (controller) -> submit() -> apply()``, or
+    :meth:`cycle` (read, then apply the latest accepted command) when commands arrive
+    asynchronously, as in the ROS node.
+
+    Safe-state rule: if the backend or the safety layer has latched a fault, zero torque is
+    written and the backend is disabled; :meth:`rearm` is the only way back.
+    """
+
+    def __init__(self, backend: Backend, safety: SafetyLayer) -> None:
+        self.backend = backend
+        self.safety = safety
+        self.last_sample: JointSample | None = None
+        self.last_applied: tuple[float, float] = ZERO
+
+    def start(self, t_s: float) -> None:
+        """Open and enable the backend, arm the safety layer at ``t_s``."""
+        self.backend.open()
+        self.backend.enable()
+        self.safety.arm(t_s)
+
+    def read(self) -> JointSample:
+        self.last_sample = self.backend.read_state()
+        return self.last_sample
+
+    def submit(self, t_s: float, tau_nm: Sequence[float]) -> bool:
+        """Offer a command from the controller (validated, clamped, counted)."""
+        return self.safety.command(t_s, tau_nm)
+
+    def apply(self, t_s: float, ref: Any = None) -> tuple[float, float]:
+        """Write the safe torque for time ``t_s``; returns what was written."""
+        tau = self.safety.output(t_s, self.last_sample, ref)
+        if self.backend.fault is not None or self.safety.fault is not None:
+            tau = ZERO
+            if self.backend.enabled:
+                self.backend.write_torque(ZERO)
+                self.backend.disable()
+        else:
+            self.backend.write_torque(tau)
+        self.last_applied = tau
+        return tau
+
+    def cycle(self, t_s: float | None = None, ref: Any = None) -> JointSample:
+        """Read a state, then apply the latest command (at ``t_s``, default the sample time)."""
+        sample = self.read()
+        self.apply(sample.t if t_s is None else t_s, ref)
+        return sample
+
+    @property
+    def fault(self) -> str | None:
+        """The latched fault, backend first, or None."""
+        return self.backend.fault or self.safety.fault
+
+    def rearm(self, t_s: float) -> None:
+        """Clear both latches and enable again (zero torque until the next command)."""
+        self.backend.clear_fault()
+        self.backend.enable()
+        self.safety.arm(t_s)
+
+    def stop(self) -> None:
+        """Zero torque, disable, close."""
+        shutdown(self.backend)
+
+    def __enter__(self) -> Bridge:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

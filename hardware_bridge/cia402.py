@@ -1,0 +1,132 @@
+"""CiA 402 objects, PDO layout and state machine shared by the CAN backend and its simulator.
+
+The object dictionary is built in code (no EDS file to ship): both sides agree on it, and a
+real drive's EDS has the same standard objects at the same indices.
+"""
+
+from __future__ import annotations
+
+from canopen import ObjectDictionary
+from canopen.objectdictionary import (
+    INTEGER8,
+    INTEGER16,
+    INTEGER32,
+    UNSIGNED8,
+    UNSIGNED16,
+    UNSIGNED32,
+    ODRecord,
+    ODVariable,
+)
+from canopen.profiles.p402 import State402
+
+CONTROLWORD = 0x6040
+STATUSWORD = 0x6041
+MODES_OF_OPERATION = 0x6060
+MODES_DISPLAY = 0x6061
+POSITION_ACTUAL = 0x6064
+VELOCITY_ACTUAL = 0x606C
+TARGET_TORQUE = 0x6071
+MAX_TORQUE = 0x6072
+RATED_TORQUE = 0x6076
+TORQUE_ACTUAL = 0x6077
+SUPPORTED_MODES = 0x6502
+
+SYNC_COB_ID = 0x080
+EMCY_BASE = 0x080
+TPDO_BASE = (0x180, 0x280)
+RPDO_BASE = (0x200,)
+
+#: PDO mapping (object index, bits) used when ``backend.can.configure_pdos`` is true.
+RPDO_MAP = {1: ((CONTROLWORD, 16), (TARGET_TORQUE, 16))}
+TPDO_MAP = {
+    1: ((STATUSWORD, 16), (POSITION_ACTUAL, 32), (TORQUE_ACTUAL, 16)),
+    2: ((VELOCITY_ACTUAL, 32), (MODES_DISPLAY, 8)),
+}
+SYNC_TRANSMISSION = 1
+"""PDO transmission type 1: TPDOs sent on every SYNC; RPDOs applied at the next SYNC."""
+
+CW_FAULT_RESET = 0x0080
+SW_OPERATION_ENABLED = "OPERATION ENABLED"
+SUPPORTED_TORQUE_MODES = (1 << 3) | (1 << 9)  # profile torque (4), cyclic sync torque (10)
+
+
+def state_name(statusword: int) -> str:
+    """CiA 402 state of a statusword (canopen's State402 masks)."""
+    for name, (mask, value) in State402.SW_MASK.items():
+        if statusword & mask == value:
+            return name
+    return "UNKNOWN"
+
+
+def next_controlword(statusword: int, last_controlword: int) -> int | None:
+    """The controlword that moves a drive one step towards OPERATION ENABLED (None: there).
+
+    FAULT needs a rising edge of bit 7 (fault reset): 0x0000, then 0x0080.
+    """
+    state = state_name(statusword)
+    if state == SW_OPERATION_ENABLED:
+        return None
+    if state == "FAULT":
+        return 0x0000 if last_controlword & CW_FAULT_RESET else CW_FAULT_RESET
+    if state in ("FAULT REACTION ACTIVE", "UNKNOWN"):
+        return 0x0000
+    target = State402.next_state_indirect(state)
+    return State402.TRANSITIONTABLE.get((state, target), 0x0000)
+
+
+def _var(name: str, index: int, data_type: int, access: str, default: int = 0,
+         subindex: int = 0, mappable: bool = False) -> ODVariable:
+    v = ODVariable(name, index, subindex)
+    v.data_type = data_type
+    v.access_type = access
+    v.default = default
+    v.pdo_mappable = mappable
+    return v
+
+
+def _pdo_records(od: ObjectDictionary, com: int, mapping: int, number: int, cob_id: int,
+                 entries: tuple[tuple[int, int], ...]) -> None:
+    rec = ODRecord(f"PDO {number} communication", com)
+    rec.add_member(_var("Highest sub-index", com, UNSIGNED8, "const", 2, 0))
+    rec.add_member(_var("COB-ID", com, UNSIGNED32, "rw", cob_id, 1))
+    rec.add_member(_var("Transmission type", com, UNSIGNED8, "rw", SYNC_TRANSMISSION, 2))
+    od.add_object(rec)
+    m = ODRecord(f"PDO {number} mapping", mapping)
+    m.add_member(_var("Number of entries", mapping, UNSIGNED8, "rw", len(entries), 0))
+    for i in range(8):
+        value = 0
+        if i < len(entries):
+            index, bits = entries[i]
+            value = (index << 16) | bits
+        m.add_member(_var(f"Mapping entry {i + 1}", mapping, UNSIGNED32, "rw", value, i + 1))
+    od.add_object(m)
+
+
+def object_dictionary(node_id: int, rated_torque_mnm: int = 10000,
+                      max_torque_permille: int = 3000) -> ObjectDictionary:
+    """The CiA 402 torque-mode subset of one drive, with the default PDO mapping."""
+    od = ObjectDictionary()
+    od.node_id = node_id
+    od.add_object(_var("Device type", 0x1000, UNSIGNED32, "ro", 0x00020192))
+    od.add_object(_var("Error register", 0x1001, UNSIGNED8, "ro"))
+    od.add_object(_var("Producer heartbeat time", 0x1017, UNSIGNED16, "rw"))
+    for n, entries in RPDO_MAP.items():
+        _pdo_records(od, 0x1400 + n - 1, 0x1600 + n - 1, n, RPDO_BASE[n - 1] + node_id, entries)
+    for n, entries in TPDO_MAP.items():
+        _pdo_records(od, 0x1800 + n - 1, 0x1A00 + n - 1, n, TPDO_BASE[n - 1] + node_id, entries)
+    od.add_object(_var("Controlword", CONTROLWORD, UNSIGNED16, "rw", mappable=True))
+    od.add_object(_var("Statusword", STATUSWORD, UNSIGNED16, "ro", mappable=True))
+    od.add_object(_var("Modes of operation", MODES_OF_OPERATION, INTEGER8, "rw", mappable=True))
+    od.add_object(_var("Modes of operation display", MODES_DISPLAY, INTEGER8, "ro",
+                       mappable=True))
+    od.add_object(_var("Position actual value", POSITION_ACTUAL, INTEGER32, "ro",
+                       mappable=True))
+    od.add_object(_var("Velocity actual value", VELOCITY_ACTUAL, INTEGER32, "ro",
+                       mappable=True))
+    od.add_object(_var("Target torque", TARGET_TORQUE, INTEGER16, "rw", mappable=True))
+    od.add_object(_var("Max torque", MAX_TORQUE, UNSIGNED16, "rw", max_torque_permille))
+    od.add_object(_var("Motor rated torque", RATED_TORQUE, UNSIGNED32, "rw", rated_torque_mnm))
+    od.add_object(_var("Torque actual value", TORQUE_ACTUAL, INTEGER16, "ro", mappable=True))
+    od.add_object(_var("Supported drive modes", SUPPORTED_MODES, UNSIGNED32, "ro",
+                       SUPPORTED_TORQUE_MODES))
+    return od

@@ -1,0 +1,401 @@
+"""Validate the ``bridge_node`` parameters into frozen dataclasses.
+
+The section holds the lead's ``plant``, ``uncertainty`` and ``fault`` keys (validated by
+:func:`contour_control.params.load_plant`), optionally the shared ``arm`` (ROS gives every
+node the ``/**`` parameters), and the bridge's own ``backend`` and ``safety`` keys. Nested
+maps or flat dotted names (``backend.can.node_ids``, as rclpy lists them) are both accepted.
+Every mistake raises :class:`contour_control.params.ConfigError` naming the dotted key.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from contour_control.model.plant import Plant
+from contour_control.model.two_link import TwoLinkParams
+from contour_control.params import (
+    SHARED,
+    ConfigError,
+    PlantConfig,
+    Section,
+    load_arm,
+    load_plant,
+    node_parameters,
+    read_yaml,
+)
+
+BACKEND_TYPES = ("sim", "can", "serial")
+MODES = ("lockstep", "free_run")
+CAN_OP_MODES = ("cst", "pt")
+#: CiA 402 modes of operation (0x6060) for the ``backend.can.op_mode`` names.
+CAN_OP_MODE_CODES = {"cst": 10, "pt": 4}
+
+__all__ = [
+    "BACKEND_TYPES",
+    "BridgeConfig",
+    "CanConfig",
+    "ConfigError",
+    "DriveConfig",
+    "SafetyConfig",
+    "SerialConfig",
+    "SimConfig",
+    "load_bridge_config",
+    "load_bridge_file",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class DriveConfig:
+    """Transmission, encoder and drive units of each joint (``backend.drive``).
+
+    Attributes
+    ----------
+    gear_ratio : motor revolutions per joint revolution.
+    encoder_counts_per_rev : counts per motor revolution (2500 lines in quadrature: 10000).
+    rated_torque_nm : motor rated torque, the base of the per-mille torque units (0x6076).
+    max_torque_permille : the drive's torque limit in per-mille of rated torque (0x6072).
+    velocity_units_per_rev_s : drive velocity units per motor rev/s (counts/s: = counts/rev).
+    polarity : +1 or -1, joint direction against the motor's.
+    position_offset_rad : joint angle at motor count 0.
+    """
+
+    gear_ratio: tuple[float, float] = (1.0, 1.0)
+    encoder_counts_per_rev: tuple[int, int] = (10000, 10000)
+    rated_torque_nm: tuple[float, float] = (10.0, 10.0)
+    max_torque_permille: tuple[int, int] = (3000, 3000)
+    velocity_units_per_rev_s: tuple[float, float] = (10000.0, 10000.0)
+    polarity: tuple[int, int] = (1, 1)
+    position_offset_rad: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def max_joint_torque_nm(self) -> tuple[float, float]:
+        """The drives' torque limit at the joints [N m]."""
+        return (
+            self.gear_ratio[0] * self.rated_torque_nm[0] * self.max_torque_permille[0] / 1000.0,
+            self.gear_ratio[1] * self.rated_torque_nm[1] * self.max_torque_permille[1] / 1000.0,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class SimConfig:
+    """The simulated rig (``backend.sim``): used by the sim backend and the device simulators.
+
+    With every realism switch off the rig is exactly :meth:`Plant.rk4_step`.
+    """
+
+    substeps: int = 1
+    initial_position_rad: tuple[float, float] = (0.0, 0.0)
+    initial_velocity_rad_s: tuple[float, float] = (0.0, 0.0)
+    quantize_encoder: bool = False
+    saturate_torque: bool = False
+    friction_coulomb_nm: tuple[float, float] = (0.0, 0.0)
+    friction_viscous_nm_s_per_rad: tuple[float, float] = (0.0, 0.0)
+    actuation_delay_cycles: int = 0
+    brake_when_disabled: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class CanConfig:
+    """CANopen CiA 402 drives (``backend.can``); one entry per joint where it is a list."""
+
+    interface: str = "socketcan"
+    channels: tuple[str, str] = ("can0", "can0")
+    bitrate: int = 1_000_000
+    node_ids: tuple[int, int] = (1, 2)
+    op_mode: str = "cst"
+    configure_pdos: bool = True
+    response_timeout_s: float = 0.01
+    missed_feedback_limit: int = 3
+    enable_max_cycles: int = 200
+    sdo_timeout_s: float = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class SerialConfig:
+    """Motion card behind a serial link (``backend.serial``)."""
+
+    port: str = "/dev/ttyACM0"
+    baudrate: int = 1_000_000
+    response_timeout_s: float = 0.01
+    missed_feedback_limit: int = 3
+    card_watchdog_cycles: int = 20
+    enable_timeout_s: float = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class SafetyConfig:
+    """The backend-independent safety layer (``safety``)."""
+
+    command_timeout_s: float = 0.05
+    torque_limit_nm: tuple[float, float] = (20.0, 20.0)
+    position_min_rad: tuple[float, float] = (-3.15, -3.15)
+    position_max_rad: tuple[float, float] = (3.15, 3.15)
+    following_error_rad: tuple[float, float] = (0.3, 0.3)
+    contour_error_m: float = 0.02
+
+
+@dataclass(frozen=True, slots=True)
+class BridgeConfig:
+    """The whole ``bridge_node`` section, validated."""
+
+    source: str
+    arm: TwoLinkParams
+    plant: PlantConfig
+    backend_type: str = "sim"
+    rate_hz: float = 1000.0
+    mode: str = "lockstep"
+    drive: DriveConfig = field(default_factory=DriveConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    can: CanConfig = field(default_factory=CanConfig)
+    serial: SerialConfig = field(default_factory=SerialConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    def build_plant(self) -> Plant:
+        """The true arm with the configured uncertainty, fault and saturation."""
+        return self.plant.build(self.arm)
+
+
+def _unflatten(data: Mapping[str, Any]) -> dict[str, Any]:
+    """Turn dotted keys (``backend.can.node_ids``) into nested maps; nested input passes."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, Mapping):
+            value = _unflatten(value)
+        parts = str(key).split(".")
+        node = out
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        if isinstance(value, dict) and isinstance(node.get(parts[-1]), dict):
+            node[parts[-1]].update(value)
+        else:
+            node[parts[-1]] = value
+    return out
+
+
+def _int(sec: Section, name: str, minimum: int | None = None) -> int:
+    value = sec.raw(name)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise sec.error(name, f"expected an integer, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise sec.error(name, f"must be >= {minimum}, got {value}")
+    return value
+
+
+def _int2(sec: Section, name: str, minimum: int | None = None) -> tuple[int, int]:
+    value = sec.raw(name)
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise sec.error(name, f"expected a list of 2 integers, got {value!r}")
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise sec.error(f"{name}[{i}]", f"expected an integer, got {v!r}")
+        if minimum is not None and v < minimum:
+            raise sec.error(f"{name}[{i}]", f"must be >= {minimum}, got {v}")
+    return int(value[0]), int(value[1])
+
+
+def _string(sec: Section, name: str) -> str:
+    value = sec.raw(name)
+    if not isinstance(value, str) or not value:
+        raise sec.error(name, f"expected a non-empty string, got {value!r}")
+    return value
+
+
+def _opt(sec: Section, name: str, default: Any, read: Any, *args: Any, **kw: Any) -> Any:
+    return read(sec, name, *args, **kw) if sec.has(name) else default
+
+
+def _real(sec: Section, name: str, **kw: Any) -> float:
+    return sec.real(name, **kw)
+
+
+def _vec2(sec: Section, name: str, **kw: Any) -> tuple[float, float]:
+    return sec.vec2(name, **kw)
+
+
+def _bool(sec: Section, name: str) -> bool:
+    return sec.boolean(name)
+
+
+def _choice(sec: Section, name: str, options: tuple[str, ...]) -> str:
+    return sec.choice(name, options)
+
+
+def _load_drive(sec: Section) -> DriveConfig:
+    d = DriveConfig()
+    polarity = _opt(sec, "polarity", d.polarity, _int2)
+    for i, p in enumerate(polarity):
+        if p not in (1, -1):
+            raise sec.error(f"polarity[{i}]", f"must be +1 or -1, got {p}")
+    cpr = _opt(sec, "encoder_counts_per_rev", d.encoder_counts_per_rev, _int2, 1)
+    cfg = DriveConfig(
+        gear_ratio=_opt(sec, "gear_ratio", d.gear_ratio, _vec2, positive=True),
+        encoder_counts_per_rev=cpr,
+        rated_torque_nm=_opt(sec, "rated_torque_nm", d.rated_torque_nm, _vec2, positive=True),
+        max_torque_permille=_opt(sec, "max_torque_permille", d.max_torque_permille, _int2, 1),
+        velocity_units_per_rev_s=_opt(
+            sec, "velocity_units_per_rev_s", (float(cpr[0]), float(cpr[1])), _vec2, positive=True
+        ),
+        polarity=polarity,
+        position_offset_rad=_opt(sec, "position_offset_rad", d.position_offset_rad, _vec2),
+    )
+    for i in range(2):
+        if cfg.max_torque_permille[i] > 32767:
+            raise sec.error(f"max_torque_permille[{i}]", "must fit 0x6072 (<= 32767)")
+    sec.check_unknown()
+    return cfg
+
+
+def _load_sim(sec: Section) -> SimConfig:
+    d = SimConfig()
+    cfg = SimConfig(
+        substeps=_opt(sec, "substeps", d.substeps, _int, 1),
+        initial_position_rad=_opt(sec, "initial_position_rad", d.initial_position_rad, _vec2),
+        initial_velocity_rad_s=_opt(
+            sec, "initial_velocity_rad_s", d.initial_velocity_rad_s, _vec2
+        ),
+        quantize_encoder=_opt(sec, "quantize_encoder", d.quantize_encoder, _bool),
+        saturate_torque=_opt(sec, "saturate_torque", d.saturate_torque, _bool),
+        friction_coulomb_nm=_opt(
+            sec, "friction_coulomb_nm", d.friction_coulomb_nm, _vec2, minimum=0.0
+        ),
+        friction_viscous_nm_s_per_rad=_opt(
+            sec, "friction_viscous_nm_s_per_rad", d.friction_viscous_nm_s_per_rad, _vec2,
+            minimum=0.0,
+        ),
+        actuation_delay_cycles=_opt(sec, "actuation_delay_cycles", d.actuation_delay_cycles,
+                                    _int, 0),
+        brake_when_disabled=_opt(sec, "brake_when_disabled", d.brake_when_disabled, _bool),
+    )
+    sec.check_unknown()
+    return cfg
+
+
+def _load_can(sec: Section) -> CanConfig:
+    d = CanConfig()
+    channels = d.channels
+    if sec.has("channels"):
+        channels = sec.strings("channels", 2)  # type: ignore[assignment]
+    node_ids = _opt(sec, "node_ids", d.node_ids, _int2, 1)
+    for i, n in enumerate(node_ids):
+        if n > 127:
+            raise sec.error(f"node_ids[{i}]", f"must be a CANopen node id 1..127, got {n}")
+    if channels[0] == channels[1] and node_ids[0] == node_ids[1]:
+        raise sec.error("node_ids", "two joints on one bus need different node ids")
+    cfg = CanConfig(
+        interface=_opt(sec, "interface", d.interface, _string),
+        channels=(channels[0], channels[1]),
+        bitrate=_opt(sec, "bitrate", d.bitrate, _int, 10_000),
+        node_ids=node_ids,
+        op_mode=_opt(sec, "op_mode", d.op_mode, _choice, CAN_OP_MODES),
+        configure_pdos=_opt(sec, "configure_pdos", d.configure_pdos, _bool),
+        response_timeout_s=_opt(sec, "response_timeout_s", d.response_timeout_s, _real,
+                                positive=True),
+        missed_feedback_limit=_opt(sec, "missed_feedback_limit", d.missed_feedback_limit,
+                                   _int, 1),
+        enable_max_cycles=_opt(sec, "enable_max_cycles", d.enable_max_cycles, _int, 1),
+        sdo_timeout_s=_opt(sec, "sdo_timeout_s", d.sdo_timeout_s, _real, positive=True),
+    )
+    if cfg.interface == "udp_multicast":
+        raise sec.error("interface", "udp_multicast leaves the machine; use socketcan or virtual")
+    sec.check_unknown()
+    return cfg
+
+
+def _load_serial(sec: Section) -> SerialConfig:
+    d = SerialConfig()
+    cfg = SerialConfig(
+        port=_opt(sec, "port", d.port, _string),
+        baudrate=_opt(sec, "baudrate", d.baudrate, _int, 1),
+        response_timeout_s=_opt(sec, "response_timeout_s", d.response_timeout_s, _real,
+                                positive=True),
+        missed_feedback_limit=_opt(sec, "missed_feedback_limit", d.missed_feedback_limit,
+                                   _int, 1),
+        card_watchdog_cycles=_opt(sec, "card_watchdog_cycles", d.card_watchdog_cycles, _int, 1),
+        enable_timeout_s=_opt(sec, "enable_timeout_s", d.enable_timeout_s, _real, positive=True),
+    )
+    if cfg.card_watchdog_cycles > 65535:
+        raise sec.error("card_watchdog_cycles", "must fit 16 bits (<= 65535)")
+    sec.check_unknown()
+    return cfg
+
+
+def _load_safety(sec: Section) -> SafetyConfig:
+    d = SafetyConfig()
+    cfg = SafetyConfig(
+        command_timeout_s=_opt(sec, "command_timeout_s", d.command_timeout_s, _real,
+                               positive=True),
+        torque_limit_nm=_opt(sec, "torque_limit_nm", d.torque_limit_nm, _vec2, positive=True),
+        position_min_rad=_opt(sec, "position_min_rad", d.position_min_rad, _vec2),
+        position_max_rad=_opt(sec, "position_max_rad", d.position_max_rad, _vec2),
+        following_error_rad=_opt(sec, "following_error_rad", d.following_error_rad, _vec2,
+                                 positive=True),
+        contour_error_m=_opt(sec, "contour_error_m", d.contour_error_m, _real, positive=True),
+    )
+    for i in range(2):
+        if cfg.position_min_rad[i] >= cfg.position_max_rad[i]:
+            raise sec.error(f"position_max_rad[{i}]", "must be greater than position_min_rad")
+    sec.check_unknown()
+    return cfg
+
+
+def load_bridge_config(section: Mapping[str, Any], source: str) -> BridgeConfig:
+    """Validate the ``bridge_node`` ``ros__parameters`` (nested or dotted keys).
+
+    ``plant``, ``uncertainty`` and ``fault`` are required (the lead's keys); ``arm`` defaults
+    to the paper's arm; everything under ``backend`` and ``safety`` has a default.
+
+    Raises
+    ------
+    ConfigError
+        On a missing, malformed or unknown key; the message names the dotted key.
+    """
+    if not isinstance(section, Mapping):
+        raise ConfigError(source, "bridge_node.ros__parameters", "expected a mapping")
+    data = _unflatten(section)
+    top = Section(data, source)
+    arm = TwoLinkParams()
+    if top.has("arm"):
+        arm = load_arm(Section({"arm": top.raw("arm")}, source)).params
+    plant = load_plant(top)
+    d = BridgeConfig(source, arm, plant)
+    kw: dict[str, Any] = {}
+    if top.has("backend"):
+        be = top.sub("backend")
+        kw["backend_type"] = _opt(be, "type", d.backend_type, _choice, BACKEND_TYPES)
+        kw["rate_hz"] = _opt(be, "rate_hz", d.rate_hz, _real, positive=True)
+        kw["mode"] = _opt(be, "mode", d.mode, _choice, MODES)
+        for name, loader in (("drive", _load_drive), ("sim", _load_sim), ("can", _load_can),
+                             ("serial", _load_serial)):
+            if be.has(name):
+                kw[name] = loader(be.sub(name))
+        be.check_unknown()
+    if top.has("safety"):
+        kw["safety"] = _load_safety(top.sub("safety"))
+    for key in ("use_sim_time", "joint_names"):
+        if top.has(key):
+            top.raw(key)  # ROS-level parameters the node reads itself
+    top.check_unknown()
+    cfg = BridgeConfig(source, arm, plant, **kw)
+    if not math.isfinite(cfg.period_s):
+        raise ConfigError(source, "backend.rate_hz", "must give a finite period")
+    return cfg
+
+
+def load_bridge_file(path: str | Path) -> BridgeConfig:
+    """Read a ROS 2 parameter file: the ``/**`` section (arm) merged under ``bridge_node``."""
+    source = str(path)
+    data = read_yaml(path)
+    bridge = dict(node_parameters(data, "bridge_node", source).data)
+    if SHARED in data:
+        shared = node_parameters(data, SHARED, source).data
+        if "arm" in shared and "arm" not in bridge:
+            bridge["arm"] = shared["arm"]
+    return load_bridge_config(bridge, source)

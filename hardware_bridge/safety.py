@@ -1,0 +1,133 @@
+"""Backend-independent safety layer: watchdog, torque and position limits, following error.
+
+ROS-free and clock-free: every call takes the time ``t_s`` on one time base chosen by the
+caller (the sample time in lockstep, the node's clock on the rig). Any trip latches a
+fault; from then on the output is zero torque until :meth:`SafetyLayer.arm` is called again.
+A rejected command is never applied: the previous accepted one (or zero) stays in force.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from contour_control.contour import contour_error
+from contour_control.model.two_link import TwoLinkParams, forward_kinematics
+from hardware_bridge.backends.base import JointSample, check_torque
+from hardware_bridge.config import SafetyConfig
+
+ZERO = (0.0, 0.0)
+
+
+@dataclass(slots=True)
+class SafetyCounters:
+    commands_accepted: int = 0
+    commands_rejected: int = 0
+    """NaN/Inf, wrong length or non-numeric commands."""
+    commands_clamped: int = 0
+    """Accepted commands with at least one joint clamped to ``torque_limit_nm``."""
+    watchdog_trips: int = 0
+    position_limit_trips: int = 0
+    following_error_trips: int = 0
+    contour_error_trips: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return asdict(self)
+
+
+class SafetyLayer:
+    """Filters torque commands on their way to a backend.
+
+    Parameters
+    ----------
+    config : limits and timeouts (``safety.*``).
+    arm : the arm whose forward kinematics give the end effector for the contour-error
+        check (eq 40); the paper's arm by default.
+    """
+
+    def __init__(self, config: SafetyConfig, arm: TwoLinkParams | None = None) -> None:
+        self.config = config
+        self.arm_params = arm if arm is not None else TwoLinkParams()
+        self.counters = SafetyCounters()
+        self.fault: str | None = "not armed"
+        self._command = ZERO
+        self._t_command = -math.inf
+
+    @property
+    def tripped(self) -> bool:
+        return self.fault is not None
+
+    def arm(self, t_s: float) -> None:
+        """Clear the latch; the watchdog runs from ``t_s`` with zero torque held."""
+        self.fault = None
+        self._command = ZERO
+        self._t_command = t_s
+
+    def trip(self, reason: str) -> None:
+        """Latch ``reason`` (the first one is kept) and hold zero torque."""
+        if self.fault is None:
+            self.fault = reason
+        self._command = ZERO
+
+    def command(self, t_s: float, tau_nm: Sequence[float]) -> bool:
+        """Offer a new command; returns False (and counts it) if it is rejected.
+
+        A rejected command does not refresh the watchdog. Accepted commands are clamped
+        per joint to ``torque_limit_nm``.
+        """
+        tau = check_torque(tau_nm)
+        if tau is None:
+            self.counters.commands_rejected += 1
+            return False
+        l1, l2 = self.config.torque_limit_nm
+        c1, c2 = min(l1, max(-l1, tau[0])), min(l2, max(-l2, tau[1]))
+        if (c1, c2) != tau:
+            self.counters.commands_clamped += 1
+        self.counters.commands_accepted += 1
+        if self.fault is None:
+            self._command = (c1, c2)
+        self._t_command = t_s
+        return True
+
+    def output(self, t_s: float, sample: JointSample | None = None, ref: Any = None
+               ) -> tuple[float, float]:
+        """The torque to apply now [N m]: the last accepted command, or zero after a trip.
+
+        ``ref`` (optional) is the reference at ``t_s``: anything with ``q1, q2`` for the
+        joint following-error check, plus the :class:`ReferenceSample` contour fields
+        (``kind``, ``cx``, ...) for the contour-error check of eq (40).
+        """
+        if self.fault is not None:
+            return ZERO
+        cfg = self.config
+        if t_s - self._t_command > cfg.command_timeout_s:
+            self.counters.watchdog_trips += 1
+            self.trip(f"watchdog: no command for {t_s - self._t_command:.4f} s "
+                      f"(> {cfg.command_timeout_s} s)")
+            return ZERO
+        if sample is not None and sample.valid:
+            q = sample.position_rad
+            for i in range(2):
+                if not cfg.position_min_rad[i] <= q[i] <= cfg.position_max_rad[i]:
+                    self.counters.position_limit_trips += 1
+                    self.trip(f"position limit: joint {i + 1} at {q[i]:.4f} rad outside "
+                              f"[{cfg.position_min_rad[i]}, {cfg.position_max_rad[i]}]")
+                    return ZERO
+            if ref is not None:
+                e = (ref.q1 - q[0], ref.q2 - q[1])
+                for i in range(2):
+                    if abs(e[i]) > cfg.following_error_rad[i]:
+                        self.counters.following_error_trips += 1
+                        self.trip(f"following error: joint {i + 1} {e[i]:.4f} rad "
+                                  f"(bound {cfg.following_error_rad[i]})")
+                        return ZERO
+                if hasattr(ref, "kind"):
+                    x, y = forward_kinematics(self.arm_params, q[0], q[1])
+                    eps = contour_error(x, y, ref)[0]
+                    if abs(eps) > cfg.contour_error_m:
+                        self.counters.contour_error_trips += 1
+                        self.trip(f"contour error {eps:.5f} m (bound {cfg.contour_error_m})")
+                        return ZERO
+        return self._command

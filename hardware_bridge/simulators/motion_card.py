@@ -1,0 +1,220 @@
+"""A simulated motion card on a pseudo-terminal, speaking the serial protocol.
+
+The card runs in lockstep with the host: each SYNC closes one cycle (the rig advances one
+period with the torque held, then is sampled), so tests are deterministic. Its own safety:
+a bad frame is dropped and flagged (STATUS_RX_ERROR in the next STATE), and if enabled it
+trips (zero torque, disabled, STATUS_FAULT | STATUS_WATCHDOG) after ``watchdog_cycles``
+SYNCs without a TORQUE frame.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import threading
+import tty
+
+from hardware_bridge.config import BridgeConfig
+from hardware_bridge.protocol import (
+    MSG_DISABLE,
+    MSG_ENABLE,
+    MSG_SYNC,
+    MSG_TORQUE,
+    PAYLOADS,
+    STATUS_ENABLED,
+    STATUS_FAULT,
+    STATUS_RX_ERROR,
+    STATUS_SATURATED,
+    STATUS_WATCHDOG,
+    FrameError,
+    FrameReader,
+    StateFrame,
+    decode_frame,
+    encode_state,
+    seq_newer,
+)
+from hardware_bridge.rig import SimulatedRig
+
+
+class MotionCardSimulator:
+    """Open with ``with MotionCardSimulator(cfg) as card:`` and point the serial backend at
+    ``card.port_name``. Fault injection: :meth:`corrupt_next`, :meth:`truncate_next`,
+    :meth:`replay_next`, ``mute``."""
+
+    def __init__(self, config: BridgeConfig) -> None:
+        self.config = config
+        self.rig = SimulatedRig(config.build_plant(), config.sim, config.drive, config.period_s)
+        self.scaling = self.rig.scaling
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        self.port_name = os.ttyname(self._slave)
+        self._reader = FrameReader()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._seq = 0
+        self._host_seq: int | None = None
+        self._primed = False
+        self._rx_error = False
+        self._fault = 0
+        self._watchdog = 20
+        self._since_torque = 0
+        self._last_counts = self.rig.counts()
+        self._velocity: tuple[int, ...] = (0, 0)
+        self._last_frame: bytes | None = None
+        self._corrupt = 0
+        self._truncate = 0
+        self._replay = 0
+        #: Stop answering (the link went quiet).
+        self.mute = False
+        #: Host frames received intact / dropped (corrupt, truncated, out of order).
+        self.frames_received = 0
+        self.frames_dropped = 0
+        #: Every TORQUE command the card applied [N m], in order.
+        self.applied_commands: list[tuple[float, float]] = []
+
+    # --- fault injection ----------------------------------------------------------------
+    def corrupt_next(self, n: int = 1) -> None:
+        """Flip one bit inside each of the next ``n`` STATE frames."""
+        with self._lock:
+            self._corrupt += n
+
+    def truncate_next(self, n: int = 1) -> None:
+        """Cut each of the next ``n`` STATE frames to half its length (delimiter kept)."""
+        with self._lock:
+            self._truncate += n
+
+    def replay_next(self, n: int = 1) -> None:
+        """Before each of the next ``n`` STATE frames, send the previous one again."""
+        with self._lock:
+            self._replay += n
+
+    def write_raw(self, data: bytes) -> None:
+        """Put bytes on the wire as if the card sent them."""
+        os.write(self._master, data)
+
+    # --- run ----------------------------------------------------------------------------
+    def start(self) -> MotionCardSimulator:
+        self._thread = threading.Thread(target=self._run, name="motion-card-sim", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        for fd in (self._master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def __enter__(self) -> MotionCardSimulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self._master], [], [], 0.05)
+            if not ready:
+                continue
+            try:
+                data = os.read(self._master, 4096)
+            except OSError:
+                return
+            for packet in self._reader.feed(data):
+                if packet:
+                    self._handle(packet)
+
+    def _handle(self, packet: bytes) -> None:
+        try:
+            msg_type, seq, payload = decode_frame(packet)
+        except FrameError:
+            self.frames_dropped += 1
+            self._rx_error = True
+            return
+        if not seq_newer(seq, self._host_seq):
+            self.frames_dropped += 1
+            self._rx_error = True
+            return
+        self._host_seq = seq
+        self.frames_received += 1
+        rig = self.rig
+        if msg_type == MSG_ENABLE:
+            (self._watchdog,) = PAYLOADS[MSG_ENABLE].unpack(payload)
+            self._fault = 0
+            self._since_torque = 0
+            rig.set_enabled(True)
+            self._reply(seq)
+        elif msg_type == MSG_DISABLE:
+            rig.set_enabled(False)
+            self._reply(seq)
+        elif msg_type == MSG_TORQUE:
+            p1, p2 = PAYLOADS[MSG_TORQUE].unpack(payload)
+            if rig.enabled:
+                s1, s2 = self.scaling
+                tau = (s1.torque_nm(p1), s2.torque_nm(p2))
+                rig.set_torque(*tau)
+                self.applied_commands.append(tau)
+                self._since_torque = 0
+        elif msg_type == MSG_SYNC:
+            if self._primed:
+                rig.step()
+            self._primed = True
+            if rig.enabled:
+                self._since_torque += 1
+                if self._since_torque > self._watchdog:
+                    rig.set_enabled(False)
+                    self._fault = STATUS_FAULT | STATUS_WATCHDOG
+            self._reply(seq, cycle=True)
+
+    def _reply(self, ack: int, cycle: bool = False) -> None:
+        rig = self.rig
+        s1, s2 = self.scaling
+        c = rig.counts()
+        if cycle:
+            # Velocity by count difference over one cycle, in drive velocity units.
+            dc = (c[0] - self._last_counts[0], c[1] - self._last_counts[1])
+            self._last_counts = c
+            self._velocity = tuple(
+                round(dc[i] / rig.period_s * s.velocity_units_per_rev_s / s.counts_per_rev)
+                for i, s in enumerate((s1, s2))
+            )
+        v = self._velocity
+        applied = rig.applied_nm if rig.enabled else (0.0, 0.0)
+        p = (s1.permille(applied[0]), s2.permille(applied[1]))
+        limit = self.config.drive.max_torque_permille
+        status = self._fault
+        if rig.enabled:
+            status |= STATUS_ENABLED
+        if abs(p[0]) >= limit[0] or abs(p[1]) >= limit[1]:
+            status |= STATUS_SATURATED
+        if self._rx_error:
+            status |= STATUS_RX_ERROR
+            self._rx_error = False
+        self._seq = (self._seq + 1) & 0xFF
+        frame = encode_state(self._seq, StateFrame(
+            ack, status, round(rig.t * 1e6), c, (v[0], v[1]), p))
+        with self._lock:
+            replay = self._replay > 0 and self._last_frame is not None
+            self._replay -= 1 if replay else 0
+            corrupt = self._corrupt > 0
+            self._corrupt -= 1 if corrupt else 0
+            truncate = not corrupt and self._truncate > 0
+            self._truncate -= 1 if truncate else 0
+        out = frame
+        if corrupt:
+            b = bytearray(frame)
+            i = len(b) // 2
+            b[i] ^= 0x10 if b[i] != 0x10 else 0x20  # never create a 0x00 delimiter
+            out = bytes(b)
+        elif truncate:
+            out = frame[: len(frame) // 2] + b"\x00"
+        if self.mute:
+            return
+        if replay:
+            os.write(self._master, self._last_frame)
+        os.write(self._master, out)
+        self._last_frame = frame
