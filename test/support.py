@@ -1,0 +1,166 @@
+"""Shared test helpers: simple trajectories, the paper's gains built in code, and run settings.
+
+Nothing here reads a configuration file: the gains are those of Section 5.1 of the paper,
+with the values the paper leaves open chosen below (and named so a test can override them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from contour_control.control import (
+    ANTSMCGains,
+    ControllerConfig,
+    CrossCouplingGains,
+    NTSMCGains,
+    PIDGains,
+    SurfaceGains,
+)
+from contour_control.model.two_link import (
+    TwoLinkParams,
+    forward_kinematics,
+    inverse_kinematics,
+    jacobian,
+    jacobian_dot,
+)
+from contour_control.params import SimulationConfig
+from contour_control.reference import LINE, ReferenceSample
+
+ARM = TwoLinkParams()
+"""The nominal arm of Section 5.1."""
+
+SINGULARITY_THRESHOLD_RAD = 1e-3
+"""Not in the paper: epsilon of the C1 continuation of sig^p near e = 0 (sliding_surface.py)."""
+UNCERTAINTY_BOUND_NM = 50.0
+"""Not in the paper: NTSMC's a-priori ||K||_max; |phi| <= 4.4 N m at rest and |f| <= 49 N m."""
+ESTIMATE_LIMIT_NM = (100.0, 100.0)
+"""Not in the paper: projection bound of K-hat, twice the largest fault torque."""
+INTEGRAL_LIMIT_RAD_S = (1.0, 1.0)
+"""Not in the paper: PID anti-windup clamp of the integral of e."""
+
+
+def paper_surface() -> SurfaceGains:
+    """Eq (11) surface of Section 5.1: c1 = diag(10, 10), c2 = diag(10, 13.5), eta = 0.5,
+    alpha/beta = 3/5."""
+    return SurfaceGains(
+        c1=(10.0, 10.0),
+        c2=(10.0, 13.5),
+        eta=(0.5, 0.5),
+        alpha=3,
+        beta=5,
+        singularity_threshold_rad=SINGULARITY_THRESHOLD_RAD,
+    )
+
+
+def paper_config(controller_type: str = "ccc_antsmc", **antsmc_changes: object) -> ControllerConfig:
+    """The Section 5.1 simulation gains in code (gain scale 1 N m per unit).
+
+    PID: Kp = 4500, Ki = 150, Kd = 650 per joint. ANTSMC: upsilon = diag(50, 165), xi = 10,
+    the Lyapunov-consistent adaptive law (antsmc.py) and k-hat = upsilon. CCC: Kp = 500,
+    Kd = 100 with the negative-feedback sign (cross_coupling.py). ``antsmc_changes`` replace
+    fields of :class:`ANTSMCGains` (e.g. ``adaptive_law="paper"``).
+    """
+    surface = paper_surface()
+    upsilon = (50.0, 165.0)
+    antsmc = ANTSMCGains(
+        surface=surface,
+        upsilon=upsilon,
+        xi=10.0,
+        adaptive_law="lyapunov",
+        switching_gain="upsilon",
+        switching_norm="elementwise",
+        estimate_limit_nm=ESTIMATE_LIMIT_NM,
+    )
+    return ControllerConfig(
+        type=controller_type,
+        model_coriolis="textbook",
+        pid=PIDGains(
+            kp=(4500.0, 4500.0),
+            ki=(150.0, 150.0),
+            kd=(650.0, 650.0),
+            integral_limit=INTEGRAL_LIMIT_RAD_S,
+        ),
+        ntsmc=NTSMCGains(surface, upsilon, UNCERTAINTY_BOUND_NM, "elementwise"),
+        antsmc=replace(antsmc, **antsmc_changes),
+        ccc=CrossCouplingGains(kp=500.0, kd=100.0, sign="negative_feedback"),
+    )
+
+
+def sim_config(
+    mode: str,
+    duration_s: float,
+    integration_step_s: float,
+    initial_q_rad: tuple[float, float],
+    initial_dq_rad_s: tuple[float, float] = (0.0, 0.0),
+    control_period_s: float = 1e-3,
+    log_period_s: float = 1e-3,
+) -> SimulationConfig:
+    """A :class:`SimulationConfig` with the defaults the tests share (1 kHz control and log)."""
+    return SimulationConfig(
+        mode=mode,
+        duration_s=duration_s,
+        integration_step_s=integration_step_s,
+        control_period_s=control_period_s,
+        log_period_s=log_period_s,
+        initial_q_rad=initial_q_rad,
+        initial_dq_rad_s=initial_dq_rad_s,
+    )
+
+
+@dataclass(frozen=True)
+class SetPoint:
+    """A constant joint set-point q_d held at rest for all t (a Trajectory).
+
+    The contour geometry is a line through the set-point with direction ``theta_rad``.
+    """
+
+    q: tuple[float, float]
+    duration_s: float = 1.0
+    theta_rad: float = 0.0
+    arm: TwoLinkParams = ARM
+
+    def sample(self, t: float) -> ReferenceSample:
+        x, y = forward_kinematics(self.arm, *self.q)
+        th = self.theta_rad
+        return ReferenceSample(
+            t, x, y, 0.0, 0.0, 0.0, 0.0, self.q[0], self.q[1], 0.0, 0.0, 0.0, 0.0,
+            kind=LINE, cx=-math.sin(th), cy=math.cos(th),
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Line:
+    """Constant task-space speed along a straight line, then at rest at its end (a Trajectory).
+
+    Joint reference by inverse kinematics on one elbow branch, dq = J^-1 v and
+    ddq = J^-1 (a - Jdot dq) with a = 0 while moving; (cx, cy) = (-sin theta, cos theta).
+    """
+
+    start: tuple[float, float]
+    theta_rad: float
+    speed_m_s: float
+    duration_s: float
+    elbow: int = 1
+    arm: TwoLinkParams = ARM
+
+    def sample(self, t: float) -> ReferenceSample:
+        ux, uy = math.cos(self.theta_rad), math.sin(self.theta_rad)
+        moving = t < self.duration_s
+        s = self.speed_m_s * min(max(t, 0.0), self.duration_s)
+        x, y = self.start[0] + s * ux, self.start[1] + s * uy
+        vx, vy = (self.speed_m_s * ux, self.speed_m_s * uy) if moving else (0.0, 0.0)
+        q1, q2 = inverse_kinematics(self.arm, x, y, self.elbow)
+        j11, j12, j21, j22 = jacobian(self.arm, q1, q2)
+        det = j11 * j22 - j12 * j21
+        dq1 = (j22 * vx - j12 * vy) / det
+        dq2 = (j11 * vy - j21 * vx) / det
+        d11, d12, d21, d22 = jacobian_dot(self.arm, q1, q2, dq1, dq2)
+        ax = -(d11 * dq1 + d12 * dq2)
+        ay = -(d21 * dq1 + d22 * dq2)
+        ddq1 = (j22 * ax - j12 * ay) / det
+        ddq2 = (j11 * ay - j21 * ax) / det
+        return ReferenceSample(
+            t, x, y, vx, vy, 0.0, 0.0, q1, q2, dq1, dq2, ddq1, ddq2,
+            kind=LINE, cx=-uy, cy=ux,
+        )  # fmt: skip
