@@ -1,6 +1,6 @@
 # A hand-made contour with arcs: a 0.12 m x 0.08 m rectangle centred at (0.22, 0.12) m with
-# 0.02 m corner radii, traversed counter-clockwise from the middle of the bottom edge, so the start and the
-# stop happen on a straight line.
+# 0.02 m corner radii, traversed counter-clockwise from the middle of the bottom edge, so the
+# start and the stop happen on a straight line.
 # It lies at 0.19 .. 0.32 m from the shoulder (reach 0.4 m), so |sin q2| >= 0.83 throughout:
 # well away from the singular boundary. Lines and arcs meet tangentially, so the parabolic
 # profile changes speed along the path and the reference never leaves it (docs/planning.md).

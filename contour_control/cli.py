@@ -3,6 +3,7 @@
     contour-sim --config config/simulation.yaml [--controller NAME|all] [--path raw|parabolic|both]
                 [--plots DIR] [--json] [--export-trajectory FILE.csv] [--workers N]
     contour-sim stability --config config/simulation.yaml [--controller NAME|all]
+    contour-sim ccc-study --config config/simulation.yaml [--path raw|parabolic]
     contour-sim campaign --config ... --scenarios N   (see docs/campaign.md)
 
 A bad parameter file exits with status 2 and the loader's message.
@@ -244,6 +245,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if argv and argv[0] == "stability":
             return cmd_stability(build_stability_parser().parse_args(argv[1:]))
+        if argv and argv[0] == "ccc-study":
+            from contour_control.ccc_study import main as study_main
+
+            return study_main(argv[1:])
         if argv and argv[0] == "campaign":
             from contour_control.campaign.cli import main as campaign_main
 

@@ -1,0 +1,81 @@
+"""Run the paper's comparison: every controller on every requested path, from one config.
+
+Shared by the command line and the tests; runs in worker processes when asked (each run is
+independent and deterministic, so the results do not depend on the number of workers).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+
+from contour_control.control.factory import make_controller
+from contour_control.metrics import Metrics, compute_metrics
+from contour_control.params import Config, SimulationConfig
+from contour_control.planning.config import build_trajectory, load_planner_section
+from contour_control.reference import Trajectory
+from contour_control.simulation import SimulationResult, grid_spacing, reference_grid, simulate
+
+
+@dataclass(frozen=True)
+class Run:
+    """One controller on one path: the logged result and its metrics."""
+
+    path: str
+    controller: str
+    result: SimulationResult
+    metrics: Metrics
+
+
+def trajectory_for(config: Config, path: str) -> Trajectory:
+    """The planned reference of ``path`` ("raw" eq 47 timing, or "parabolic" transitions)."""
+    section = load_planner_section(config.planner_section, config.source, config.arm.params)
+    return build_trajectory(section.path, replace(section.planner, profile=path), config.arm.params)
+
+
+def run_one(
+    config: Config,
+    path: str,
+    controller: str,
+    simulation: SimulationConfig | None = None,
+) -> Run:
+    """Simulate ``controller`` on ``path`` with the config's plant and controller model."""
+    sim = simulation or config.simulation
+    trajectory = trajectory_for(config, path)
+    spacing, count = grid_spacing(sim)
+    grid = reference_grid(trajectory, spacing, count)
+    ctrl = make_controller(config.controller, config.control_model, controller)
+    result = simulate(config.plant.build(config.arm.params), ctrl, trajectory, sim, grid)
+    return Run(path, controller, result, compute_metrics(result, config.metrics.transient_cut_s))
+
+
+def _run_args(args: tuple[Config, str, str, SimulationConfig | None]) -> Run:
+    return run_one(*args)
+
+
+def run_many(
+    config: Config,
+    paths: list[str],
+    controllers: list[str],
+    workers: int = 1,
+    simulation: SimulationConfig | None = None,
+) -> list[Run]:
+    """All (path, controller) pairs, in that order, on ``workers`` processes."""
+    jobs = [(config, p, c, simulation) for p in paths for c in controllers]
+    if workers <= 1 or len(jobs) == 1:
+        return [_run_args(j) for j in jobs]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(_run_args, jobs))
+
+
+def with_step(sim: SimulationConfig, mode: str, period_s: float, max_substep_s: float) -> \
+        SimulationConfig:
+    """``sim`` in ``mode`` with the control period (sampled) or integration step (continuous)
+    set to ``period_s``; sampled runs sub-step the plant at most ``max_substep_s``."""
+    if mode == "continuous":
+        log = max(sim.log_period_s, period_s)
+        log = period_s * round(log / period_s)
+        return replace(sim, mode=mode, integration_step_s=period_s, log_period_s=log)
+    n_sub = max(1, round(period_s / max_substep_s + 0.4999999))
+    return replace(sim, mode=mode, control_period_s=period_s,
+                   integration_step_s=period_s / n_sub, log_period_s=period_s)  # fmt: skip
