@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import importlib.util
 import os
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO = REPO_ROOT
 
 
 def _pick_domain_id() -> int:
@@ -77,3 +79,53 @@ def ros_subprocess_env() -> dict[str, str]:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+# ---------------------------------------------------------------- node test helpers
+SIM_1KHZ = REPO / "config" / "simulation_1khz.yaml"
+
+LOCKSTEP_BRIDGE = {
+    "backend.type": "sim",
+    "backend.mode": "lockstep",
+    "backend.rate_hz": 1000.0,
+    "backend.sim.substeps": 10,
+    "backend.sim.initial_position_rad": [0.3, 0.3],
+    "backend.sim.initial_velocity_rad_s": [0.0, 0.0],
+    "safety.torque_limit_nm": [80.0, 20.0],
+}
+"""What simulation_1khz.yaml's contour_sim section implies for the simulated bridge."""
+
+
+def overrides(values: dict[str, Any]) -> list[Any]:
+    """rclpy Parameters for ``values`` (name -> value)."""
+    from rclpy.parameter import Parameter
+
+    return [Parameter(name, value=value) for name, value in values.items()]
+
+
+def node_kwargs(context: Any, params_file: Path = SIM_1KHZ, **values: Any) -> dict[str, Any]:
+    """Node constructor arguments: the parameter file plus explicit overrides."""
+    return {
+        "context": context,
+        "cli_args": ["--ros-args", "--params-file", str(params_file)],
+        "parameter_overrides": overrides(values),
+    }
+
+
+def spin_until(executor: Any, done: Callable[[], bool], timeout_s: float) -> bool:
+    """Spin ``executor`` until ``done()`` or the timeout; returns ``done()``."""
+    deadline = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+    return done()
+
+
+@pytest.fixture
+def ros_helpers() -> Any:
+    """The node-test helpers (``node_kwargs``, ``spin_until``, ``LOCKSTEP_BRIDGE``, ...)."""
+    import types
+
+    return types.SimpleNamespace(
+        node_kwargs=node_kwargs, spin_until=spin_until, overrides=overrides,
+        LOCKSTEP_BRIDGE=LOCKSTEP_BRIDGE, SIM_1KHZ=SIM_1KHZ, REPO=REPO,
+    )

@@ -1,0 +1,134 @@
+"""The bridge node's sequencing, ROS-free: lockstep handshake and free-run cycles.
+
+Wraps the bridge helper's :class:`hardware_bridge.bridge.Bridge` (backend + safety layer).
+
+Lockstep (``backend.mode: lockstep``): the state of step k is published, then the plant
+waits. The first command that arrives is taken as the answer for step k: it goes through
+the safety layer (time base: the sample time), is applied, and the plant advances one
+period to step k + 1. If no command comes within ``resend_s`` (wall time) the same state is
+offered again (a lost best-effort sample must not stall the run; the controller answers a
+repeated stamp with its previous command, without stepping again). If none comes within
+``safety.command_timeout_s`` the watchdog trips: zero torque, the backend is disabled, and
+from then on the plant advances once per period on the wall clock so states keep flowing.
+
+Free run (``free_run``): each tick reads a state and applies the latest accepted command;
+the safety layer's time base is the caller's monotonic clock.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from hardware_bridge.backends.base import JointSample
+from hardware_bridge.bridge import Bridge
+
+RESEND_FRACTION = 0.1
+"""Resend a lockstep state after this fraction of the command timeout."""
+
+
+@dataclass(slots=True)
+class SequencerCounters:
+    steps: int = 0
+    resends: int = 0
+    commands: int = 0
+    commands_rejected: int = 0
+    watchdog_trips: int = 0
+
+
+class LockstepSequencer:
+    """Advance the plant one period per command.
+
+    Parameters
+    ----------
+    bridge : backend + safety layer (not yet started).
+    timeout_s : wall time without a command after which the watchdog trips.
+    """
+
+    def __init__(self, bridge: Bridge, timeout_s: float) -> None:
+        self.bridge = bridge
+        self.timeout_s = timeout_s
+        self.resend_s = RESEND_FRACTION * timeout_s
+        self.counters = SequencerCounters()
+        self.sample: JointSample | None = None
+        self._t_offered = 0.0
+        self._t_waiting_since = 0.0
+
+    def start(self, now_s: float) -> JointSample:
+        """Enable and arm; returns the state at the start (to publish)."""
+        self.bridge.backend.enable()
+        sample = self.bridge.read()
+        self.bridge.safety.arm(sample.t)
+        self.sample = sample
+        self._t_offered = self._t_waiting_since = now_s
+        return sample
+
+    @property
+    def tripped(self) -> bool:
+        return self.bridge.fault is not None
+
+    def on_command(self, now_s: float, tau: Sequence[float]) -> JointSample | None:
+        """A command arrived: apply it and advance; returns the next state to publish."""
+        if self.sample is None or self.tripped:
+            return None
+        self.counters.commands += 1
+        if not self.bridge.submit(self.sample.t, tau):
+            self.counters.commands_rejected += 1
+            return None
+        return self._advance(now_s)
+
+    def on_tick(self, now_s: float) -> tuple[JointSample | None, bool]:
+        """Periodic check: (state to publish or None, whether it is a resend)."""
+        if self.sample is None:
+            return None, False
+        if self.tripped:
+            return self._advance(now_s), False
+        if now_s - self._t_waiting_since > self.timeout_s:
+            self.counters.watchdog_trips += 1
+            self.bridge.safety.counters.watchdog_trips += 1
+            self.bridge.safety.trip(
+                f"watchdog: no command for {now_s - self._t_waiting_since:.3f} s "
+                f"(> {self.timeout_s} s) in lockstep")
+            return self._advance(now_s), False
+        if now_s - self._t_offered > self.resend_s:
+            self._t_offered = now_s
+            self.counters.resends += 1
+            return self.sample, True
+        return None, False
+
+    def _advance(self, now_s: float) -> JointSample:
+        assert self.sample is not None
+        self.bridge.apply(self.sample.t)
+        self.sample = self.bridge.read()
+        self.counters.steps += 1
+        self._t_offered = self._t_waiting_since = now_s
+        return self.sample
+
+
+class FreeRunSequencer:
+    """One backend cycle per tick at the configured rate."""
+
+    def __init__(self, bridge: Bridge) -> None:
+        self.bridge = bridge
+        self.counters = SequencerCounters()
+        self.sample: JointSample | None = None
+
+    def start(self, now_s: float) -> JointSample:
+        self.bridge.backend.enable()
+        self.bridge.safety.arm(now_s)
+        self.sample = self.bridge.read()
+        return self.sample
+
+    @property
+    def tripped(self) -> bool:
+        return self.bridge.fault is not None
+
+    def on_command(self, now_s: float, tau: Sequence[float]) -> None:
+        self.counters.commands += 1
+        if not self.bridge.submit(now_s, tau):
+            self.counters.commands_rejected += 1
+
+    def on_tick(self, now_s: float) -> JointSample:
+        self.sample = self.bridge.cycle(now_s)
+        self.counters.steps += 1
+        return self.sample

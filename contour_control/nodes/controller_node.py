@@ -1,0 +1,223 @@
+"""controller_node: the configured controller between /joint_states and the torque command.
+
+A thin rclpy shell over :class:`~contour_control.nodes.control_core.ControlCore`: it turns
+JointState messages into (q, dq) with :class:`JointStateMapper`, runs one step on every new
+state (``node.trigger: state``) or on a timer (``timer``), and publishes the torques on
+``/effort_controller/commands`` plus the monitoring topics. Gains are runtime parameters:
+a change is validated by the lead's loader (rejected with its message, old gains kept) and
+applied after it is accepted. Interfaces: docs/interfaces.md.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import rclpy
+import rclpy.executors
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from contour_control.control.factory import ControllerConfig
+from contour_control.nodes import parameters as schema
+from contour_control.nodes import ros_common as rc
+from contour_control.nodes.control_core import (
+    ADAPTIVE_FIELDS,
+    CONTOUR_FIELDS,
+    TRACKING_FIELDS,
+    ControlCore,
+    StepOutput,
+)
+from contour_control.nodes.joint_input import JointStateMapper
+from contour_control.nodes.reference_table import ReferenceTableError, decode
+from contour_control.params import ArmConfig, ConfigError, ModelError, Section, load_arm
+from contour_control.params import load_controller as _load_controller
+
+SOURCE = "controller_node parameters"
+TRIGGERS = ("state", "timer")
+REFERENCE_TOPIC = "/planner_node/reference"
+COMMAND_TOPIC = "/effort_controller/commands"
+
+
+def load_arm_values(values: dict[str, Any], source: str) -> ArmConfig:
+    """The ``arm.*`` parameters through the lead's loader."""
+    arm = schema.subset(values, schema.ARM_PARAMS)
+    return load_arm(Section(schema.nest(arm), source))
+
+
+def load_controller_values(
+    values: dict[str, Any], source: str
+) -> tuple[ControllerConfig, ModelError]:
+    """The controller parameters through the lead's loader (raises ConfigError)."""
+    section = schema.nest(schema.subset(values, schema.CONTROLLER_PARAMS))
+    return _load_controller(Section(section, source))
+
+
+class ControllerNode(Node):
+    """See the module docstring; ``kwargs`` go to ``rclpy.node.Node`` (context, overrides)."""
+
+    def __init__(self, node_name: str = "controller_node", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.values = rc.declare(self, schema.NODE_SCHEMAS["controller_node"], SOURCE)
+        self.arm = load_arm_values(self.values, SOURCE)
+        config, model_error = load_controller_values(self.values, SOURCE)
+        trigger = self.values["node.trigger"]
+        if trigger not in TRIGGERS:
+            raise ConfigError(SOURCE, "node.trigger", f"must be one of {TRIGGERS}")
+        self.period_s = 1.0 / self.values["node.rate_hz"]
+        self.core = ControlCore(config, model_error.apply(self.arm.params), self.arm.params,
+                                self.period_s)
+        self.mapper = JointStateMapper(self.arm.joint_names)
+        self.decimation = int(self.values["node.monitor_decimation"])
+        self.reference_errors = 0
+        self.commands_sent = 0
+        self._latest: tuple[float, tuple[float, float], tuple[float, float]] | None = None
+        self._fresh = False
+        self.stale_ticks = 0
+        self._state_triggered = trigger == "state"
+
+        self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
+                                                 rc.CONTROL_QOS)
+        self.contour_pub = self.create_publisher(Float64MultiArray, "~/contour_error",
+                                                 rc.MONITOR_QOS)
+        self.tracking_pub = self.create_publisher(Float64MultiArray, "~/tracking_error",
+                                                  rc.MONITOR_QOS)
+        self.adaptive_pub = self.create_publisher(Float64MultiArray, "~/adaptive_estimate",
+                                                  rc.MONITOR_QOS)
+        self.diag_pub = self.create_publisher(rc.DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "/joint_states", self._on_state, rc.CONTROL_QOS)
+        self.create_subscription(Float64MultiArray, REFERENCE_TOPIC, self._on_reference,
+                                 rc.REFERENCE_QOS)
+        if trigger == "timer":
+            self.create_timer(self.period_s, self._on_timer)
+        self.create_timer(self.values["node.diagnostics_period_s"], self._publish_diagnostics)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.get_logger().info(
+            f"{config.type} controller, trigger {trigger} at {1.0 / self.period_s:g} Hz, "
+            f"joints {list(self.arm.joint_names)}; waiting for the reference")
+
+    # ---------------------------------------------------------------- callbacks
+    def _on_reference(self, msg: Float64MultiArray) -> None:
+        labels = [d.label for d in msg.layout.dim]
+        sizes = [d.size for d in msg.layout.dim]
+        try:
+            table = decode(labels, sizes, msg.data)
+        except ReferenceTableError as exc:
+            self.reference_errors += 1
+            self.get_logger().error(f"reference rejected: {exc}")
+            return
+        self.core.set_reference(table)
+        self.get_logger().info(
+            f"reference: {len(table)} samples every {table.period_s:g} s, "
+            f"{table.duration_s:g} s long")
+
+    def _on_state(self, msg: JointState) -> None:
+        converted = self.mapper.convert(msg.name, msg.position, msg.velocity)
+        if converted is None:
+            return
+        stamp = rc.stamp_seconds(msg.header.stamp)
+        if stamp == 0.0:
+            stamp = self.get_clock().now().nanoseconds * 1e-9
+        self._latest = (stamp, converted[0], converted[1])
+        self._fresh = True
+        if self._state_triggered:
+            self._control()
+
+    def _on_timer(self) -> None:
+        if not self._fresh:
+            self.stale_ticks += 1
+            return
+        self._control()
+
+    def _control(self) -> None:
+        assert self._latest is not None
+        self._fresh = False
+        stamp, q, dq = self._latest
+        out = self.core.step(stamp, q, dq)
+        if out is None:
+            return
+        self.command_pub.publish(rc.multiarray(self.arm.joint_names, out.tau))
+        self.commands_sent += 1
+        if self.core.counters.steps % self.decimation == 0:
+            self._publish_monitoring(out)
+
+    def _publish_monitoring(self, out: StepOutput) -> None:
+        self.contour_pub.publish(rc.multiarray(CONTOUR_FIELDS, out.contour))
+        self.tracking_pub.publish(rc.multiarray(TRACKING_FIELDS, out.tracking))
+        self.adaptive_pub.publish(rc.multiarray(ADAPTIVE_FIELDS, out.adaptive))
+
+    def _publish_diagnostics(self) -> None:
+        c = self.core.counters
+        level = rc.OK if self.core.reference is not None else rc.WARN
+        message = "running" if level == rc.OK else "no reference yet"
+        values: dict[str, Any] = {
+            "controller": self.core.config.type,
+            "steps": c.steps,
+            "commands_sent": self.commands_sent,
+            "states_accepted": self.mapper.counters.accepted,
+            "states_rejected": self.mapper.counters.rejected_total,
+            "states_without_reference": c.no_reference,
+            "non_finite_torque": c.non_finite_torque,
+            "gain_updates": c.gain_updates,
+            "reference_updates": c.reference_updates,
+            "reference_rejected": self.reference_errors,
+            "timer_ticks_without_new_state": self.stale_ticks,
+        }
+        for reason, n in self.mapper.counters.rejected.items():
+            values[f"rejected: {reason}"] = n
+        status = rc.status(f"{self.get_name()}: controller", level, message, values)
+        self.diag_pub.publish(rc.diagnostics(self, [status]))
+
+    # ---------------------------------------------------------------- parameters
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Validation only (no side effects): the whole proposed set through the loader."""
+        proposed = rc.overlay(self.values, params)
+        try:
+            load_controller_values(proposed, SOURCE)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        self.values = rc.overlay(self.values, params)
+        names = {p.name for p in params}
+        if names & {s.name for s in schema.CONTROLLER_PARAMS}:
+            config, _ = load_controller_values(self.values, SOURCE)
+            self.core.set_gains(config)
+            self.get_logger().info(f"gains updated: {sorted(names)}")
+        self.decimation = int(self.values["node.monitor_decimation"])
+
+    def publish_zero(self) -> None:
+        """Command zero torque once (used on shutdown)."""
+        self.command_pub.publish(rc.multiarray(self.arm.joint_names, (0.0, 0.0)))
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run contour_control controller_node --ros-args --params-file <yaml>``."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = ControllerNode()
+        rclpy.spin(node)
+    except ConfigError as exc:
+        rclpy.logging.get_logger("controller_node").fatal(f"invalid parameters: {exc}")
+        code = 1
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if rclpy.ok():
+                node.publish_zero()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,142 @@
+"""The planned reference as a table: the planner -> controller message, ROS-free.
+
+The planner samples its trajectory every ``period_s`` and sends the rows as one
+``std_msgs/Float64MultiArray``: ``layout.dim[0]`` is ``samples`` (size n, stride n * m),
+``layout.dim[1]`` is the comma-separated field names (size m, stride m), data row-major.
+The fields are those of :class:`~contour_control.reference.ReferenceSample` in
+:data:`FIELDS` order (units there). The controller looks rows up by time: a time on the
+grid returns that row exactly (so a ROS run on the grid reproduces the ROS-free sampled
+simulation bit for bit); between rows the continuous fields are interpolated linearly and
+the segment fields (kind, centre, radius, turn, cx, cy) come from the earlier row; past the
+end the last row holds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from contour_control.reference import ReferenceSample, Trajectory
+
+FIELDS: tuple[str, ...] = (
+    "t", "x", "y", "dx", "dy", "ddx", "ddy",
+    "q1", "q2", "dq1", "dq2", "ddq1", "ddq2",
+    "kind", "cx", "cy", "centre_x", "centre_y", "radius", "turn",
+)  # fmt: skip
+"""Column order of the table (the ``ReferenceSample`` attributes)."""
+SAMPLES_LABEL = "samples"
+FIELDS_LABEL = ",".join(FIELDS)
+_INTERPOLATED = FIELDS[1:13]
+_SEGMENT = FIELDS[13:]
+_GRID_TOL = 1e-9
+"""Relative tolerance of the uniform time grid (fraction of one period)."""
+
+
+class ReferenceTableError(ValueError):
+    """A reference table message is malformed; the message says what is wrong."""
+
+
+@dataclass(frozen=True, slots=True)
+class EncodedTable:
+    """The parts of a Float64MultiArray: dim labels, sizes, strides and the flat data."""
+
+    labels: tuple[str, str]
+    sizes: tuple[int, int]
+    strides: tuple[int, int]
+    data: list[float]
+
+
+def sample_trajectory(trajectory: Trajectory, period_s: float) -> list[ReferenceSample]:
+    """Rows at t = k * period_s for k = 0 .. ceil(duration / period) (the last at or past
+    the end, at rest)."""
+    if not (period_s > 0.0 and math.isfinite(period_s)):
+        raise ValueError(f"period_s must be a positive number, got {period_s!r}")
+    n = math.ceil(trajectory.duration_s / period_s - _GRID_TOL) + 1
+    return [trajectory.sample(k * period_s) for k in range(n)]
+
+
+def encode(samples: Sequence[ReferenceSample]) -> EncodedTable:
+    """The table message parts for ``samples`` (uniformly spaced in time)."""
+    if not samples:
+        raise ReferenceTableError("a reference table needs at least one sample")
+    m = len(FIELDS)
+    data = [float(getattr(s, name)) for s in samples for name in FIELDS]
+    return EncodedTable((SAMPLES_LABEL, FIELDS_LABEL), (len(samples), m), (len(samples) * m, m),
+                        data)  # fmt: skip
+
+
+class ReferenceTable:
+    """Decoded table with time lookup (:meth:`sample`)."""
+
+    def __init__(self, rows: list[tuple[float, ...]]) -> None:
+        self.rows = rows
+        self.t0 = rows[0][0]
+        self.period_s = rows[1][0] - rows[0][0] if len(rows) > 1 else math.inf
+        self.duration_s = rows[-1][0] - self.t0
+        self._cache = [ReferenceSample(*_typed(r)) for r in rows]
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def sample(self, t: float) -> ReferenceSample:
+        """The reference at time ``t`` [s] on the table's time base (see module docstring).
+
+        Returns a shared object for on-grid times: treat it as read-only.
+        """
+        if len(self.rows) == 1 or t <= self.t0:
+            return self._cache[0]
+        u = (t - self.t0) / self.period_s
+        k = math.floor(u + _GRID_TOL)
+        if k >= len(self.rows) - 1:
+            return self._cache[-1]
+        w = u - k
+        if w <= _GRID_TOL:
+            return self._cache[k]
+        a, b = self.rows[k], self.rows[k + 1]
+        values = [t] + [a[i] + w * (b[i] - a[i]) for i in range(1, 13)] + list(a[13:])
+        return ReferenceSample(*_typed(values))
+
+
+def _typed(values: Sequence[float]) -> list[float | int]:
+    out: list[float | int] = list(values)
+    out[13] = round(values[13])
+    out[19] = round(values[19])
+    return out
+
+
+def decode(
+    labels: Sequence[str], sizes: Sequence[int], data: Sequence[float]
+) -> ReferenceTable:
+    """Check and decode a table message (the parts of a Float64MultiArray).
+
+    Raises
+    ------
+    ReferenceTableError
+        If the layout is not ``samples x FIELDS``, the data length, a value or the time grid
+        is wrong.
+    """
+    if len(labels) != 2 or len(sizes) != 2:
+        raise ReferenceTableError(f"expected 2 layout dims, got {len(labels)}")
+    if labels[0] != SAMPLES_LABEL:
+        raise ReferenceTableError(f"dim[0].label must be {SAMPLES_LABEL!r}, got {labels[0]!r}")
+    names = tuple(labels[1].split(","))
+    if names != FIELDS:
+        raise ReferenceTableError(f"dim[1].label must list the fields {FIELDS_LABEL!r}")
+    n, m = int(sizes[0]), int(sizes[1])
+    if m != len(FIELDS) or n < 1:
+        raise ReferenceTableError(f"bad sizes {n} x {m}")
+    if len(data) != n * m:
+        raise ReferenceTableError(f"data has {len(data)} values, layout says {n * m}")
+    values = [float(v) for v in data]
+    if not all(math.isfinite(v) for v in values):
+        raise ReferenceTableError("table contains NaN or infinite values")
+    rows = [tuple(values[i * m:(i + 1) * m]) for i in range(n)]
+    if n > 1:
+        period = rows[1][0] - rows[0][0]
+        if period <= 0.0:
+            raise ReferenceTableError("sample times must increase")
+        for i in range(1, n):
+            if abs(rows[i][0] - rows[0][0] - i * period) > _GRID_TOL * period * max(1, i):
+                raise ReferenceTableError(f"sample {i} is off the uniform time grid")
+    return ReferenceTable(rows)

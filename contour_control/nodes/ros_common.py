@@ -1,0 +1,156 @@
+"""rclpy helpers shared by the node shells: QoS, parameter declaration, message building."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from contour_control.nodes import parameters as schema
+from contour_control.nodes.parameters import ParamSpec
+from contour_control.nodes.reference_table import EncodedTable
+from contour_control.params import ConfigError
+
+CONTROL_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""States and commands: best effort, keep last 1 (a late sample is worthless)."""
+REFERENCE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+"""The reference table: reliable, transient local, so a late controller still gets it."""
+MONITOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Monitoring topics (errors, estimate): reliable, depth 10, for plotting and rosbag."""
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""/clock as rclpy's time source subscribes to it (best effort, depth 1)."""
+
+_ROS_TYPES = {
+    schema.DOUBLE: Parameter.Type.DOUBLE,
+    schema.INTEGER: Parameter.Type.INTEGER,
+    schema.BOOL: Parameter.Type.BOOL,
+    schema.STRING: Parameter.Type.STRING,
+    schema.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY,
+    schema.INTEGER_ARRAY: Parameter.Type.INTEGER_ARRAY,
+    schema.STRING_ARRAY: Parameter.Type.STRING_ARRAY,
+}
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ParameterDescriptor of a spec (type, description, read-only, range)."""
+    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if spec.minimum is not None and spec.maximum is not None:
+        if spec.type == schema.INTEGER:
+            d.integer_range = [IntegerRange(from_value=int(spec.minimum),
+                                            to_value=int(spec.maximum), step=1)]
+        elif spec.type == schema.DOUBLE:
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.minimum),
+                                                         to_value=float(spec.maximum),
+                                                         step=0.0)]
+    return d
+
+
+def declare(node: Node, specs: Iterable[ParamSpec], source: str) -> dict[str, Any]:
+    """Declare every spec on ``node``; returns the set values by name (unset ones left out).
+
+    Raises
+    ------
+    ConfigError
+        A value of the wrong type in the parameter file, or a required parameter missing.
+    """
+    values: dict[str, Any] = {}
+    for spec in specs:
+        ros_type = _ROS_TYPES[spec.type]
+        try:
+            if spec.default is not None:
+                node.declare_parameter(spec.name, spec.default, descriptor(spec))
+            else:
+                node.declare_parameter(spec.name, ros_type, descriptor(spec))
+        except InvalidParameterTypeException as exc:
+            raise ConfigError(source, spec.name, f"expected a {spec.type}: {exc}") from exc
+        try:
+            value = node.get_parameter(spec.name).value
+        except ParameterUninitializedException:
+            if not spec.optional:
+                raise ConfigError(source, spec.name, "missing") from None
+            continue
+        values[spec.name] = schema.to_plain(value)
+    return values
+
+
+def overlay(values: Mapping[str, Any], changes: Sequence[Parameter]) -> dict[str, Any]:
+    """``values`` with the proposed parameter changes applied (unset ones removed)."""
+    out = dict(values)
+    for p in changes:
+        if p.type_ == Parameter.Type.NOT_SET:
+            out.pop(p.name, None)
+        else:
+            out[p.name] = schema.to_plain(p.value)
+    return out
+
+
+def multiarray(fields: Sequence[str], values: Sequence[float]) -> Float64MultiArray:
+    """A one-row Float64MultiArray whose dim label lists the field names."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=",".join(fields), size=len(fields),
+                                          stride=len(fields))]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+def table_message(table: EncodedTable) -> Float64MultiArray:
+    """The reference table as a Float64MultiArray (samples x fields)."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label=label, size=size, stride=stride)
+        for label, size, stride in zip(table.labels, table.sizes, table.strides, strict=True)
+    ]
+    msg.data = table.data
+    return msg
+
+
+def status(name: str, level: int, message: str, values: Mapping[str, Any],
+           hardware_id: str = "") -> DiagnosticStatus:
+    """One DiagnosticStatus with ``values`` as key/value strings."""
+    return DiagnosticStatus(
+        level=bytes([level]), name=name, message=message, hardware_id=hardware_id,
+        values=[KeyValue(key=str(k), value=_text(v)) for k, v in values.items()],
+    )
+
+
+def diagnostics(node: Node, statuses: Sequence[DiagnosticStatus]) -> DiagnosticArray:
+    msg = DiagnosticArray()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.status = list(statuses)
+    return msg
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else f"{value:.6g}"
+    return str(value)
+
+
+def stamp_seconds(stamp: Any) -> float:
+    """builtin_interfaces/Time as float seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+OK = 0
+WARN = 1
+ERROR = 2

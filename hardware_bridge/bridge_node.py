@@ -1,0 +1,266 @@
+"""bridge_node: lifecycle (managed) node between ROS and a backend behind the safety layer.
+
+Transitions: configure validates the parameters (hardware_bridge.config), builds the
+backend and opens it (no power); activate enables the actuators with zero torque, arms the
+safety layer and starts publishing ``/joint_states``; deactivate writes zero torque and
+disables; cleanup closes the backend; shutdown does whatever of these is still needed, so
+the actuators always end disabled with zero torque. Commands on
+``/effort_controller/commands`` go through the safety layer (watchdog, limits).
+
+``backend.mode: lockstep`` (simulated plant): ``/clock`` is published with every state and
+the plant advances one period per command (contour_control.nodes.bridge_core), so nodes
+with ``use_sim_time`` see exactly the sampled loop of contour-sim. ``free_run``: a timer at
+``backend.rate_hz``. Interfaces: docs/interfaces.md.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import rclpy
+import rclpy.executors
+import rclpy.time
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from contour_control.nodes import parameters as schema
+from contour_control.nodes import ros_common as rc
+from contour_control.nodes.bridge_core import FreeRunSequencer, LockstepSequencer
+from contour_control.params import ConfigError
+from hardware_bridge.backends import make_backend
+from hardware_bridge.backends.base import BackendError, JointSample, shutdown
+from hardware_bridge.bridge import Bridge
+from hardware_bridge.config import BridgeConfig, load_bridge_config
+from hardware_bridge.safety import SafetyLayer
+
+SOURCE = "bridge_node parameters"
+
+
+def load_values(values: dict[str, Any], source: str) -> BridgeConfig:
+    """The bridge parameters (and the shared arm) through the bridge helper's loader."""
+    names = schema.ARM_PARAMS + schema.BRIDGE_PARAMS
+    return load_bridge_config(schema.nest(schema.subset(values, names)), source)
+
+
+class BridgeNode(LifecycleNode):
+    """See the module docstring; ``kwargs`` go to ``rclpy.lifecycle.LifecycleNode``."""
+
+    def __init__(self, node_name: str = "bridge_node", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.values = rc.declare(self, schema.NODE_SCHEMAS["bridge_node"], SOURCE)
+        self.config: BridgeConfig | None = None
+        self.bridge: Bridge | None = None
+        self.sequencer: LockstepSequencer | FreeRunSequencer | None = None
+        self.joint_names = tuple(self.values["arm.joint_names"])
+        self._state_msg = JointState()
+        self._state_msg.name = list(self.joint_names)
+        self._timer = None
+        self._active = False
+        self.configure_error = ""
+        self.state_pub = None
+        self.clock_pub = None
+        self.diag_pub = self.create_publisher(rc.DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                                 self._on_command, rc.CONTROL_QOS)
+        self.create_timer(self.values["node.diagnostics_period_s"], self._publish_diagnostics)
+
+    # ---------------------------------------------------------------- lifecycle
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            config = load_values(self.values, SOURCE)
+            backend = make_backend(config)
+            backend.open()
+        except (ConfigError, BackendError, OSError, ValueError) as exc:
+            self.configure_error = str(exc)
+            self.get_logger().error(f"configure failed: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.configure_error = ""
+        self.config = config
+        self.bridge = Bridge(backend, SafetyLayer(config.safety, config.arm))
+        self.state_pub = self.create_lifecycle_publisher(JointState, "/joint_states",
+                                                         rc.CONTROL_QOS)
+        self.clock_pub = self.create_lifecycle_publisher(Clock, "/clock", rc.CLOCK_QOS)
+        self.get_logger().info(
+            f"configured: {config.backend_type} backend, {config.mode}, "
+            f"{config.rate_hz:g} Hz, watchdog {config.safety.command_timeout_s} s")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        assert self.bridge is not None and self.config is not None
+        result = super().on_activate(state)  # activates the lifecycle publishers
+        try:
+            if self.config.mode == "lockstep":
+                self.sequencer = LockstepSequencer(self.bridge,
+                                                   self.config.safety.command_timeout_s)
+            else:
+                self.sequencer = FreeRunSequencer(self.bridge)
+            self.bridge.backend.clear_fault()
+            sample = self.sequencer.start(self._now())
+        except (BackendError, OSError) as exc:
+            self.get_logger().error(f"activate failed: {exc}")
+            shutdown_safe(self.bridge)
+            return TransitionCallbackReturn.FAILURE
+        self._active = True
+        self._publish(sample)
+        self._timer = self.create_timer(self.config.period_s, self._on_tick)
+        return result
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop()
+        if self.bridge is not None:
+            shutdown_safe(self.bridge)
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop()
+        if self.bridge is not None:
+            shutdown_safe(self.bridge)
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop()
+        if self.bridge is not None:
+            shutdown_safe(self.bridge)
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stop(self) -> None:
+        """Zero torque and disable; stop the cycle timer."""
+        self._active = False
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        if self.bridge is not None:
+            backend = self.bridge.backend
+            try:
+                if backend.enabled:
+                    backend.write_torque((0.0, 0.0))
+            finally:
+                backend.disable()
+            self.bridge.last_applied = (0.0, 0.0)
+
+    def _release(self) -> None:
+        if self.state_pub is not None:
+            self.destroy_lifecycle_publisher(self.state_pub)
+            self.state_pub = None
+        if self.clock_pub is not None:
+            self.destroy_lifecycle_publisher(self.clock_pub)
+            self.clock_pub = None
+        self.bridge = None
+        self.sequencer = None
+
+    # ---------------------------------------------------------------- cycle
+    def _now(self) -> float:
+        return time.monotonic()
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        if not self._active or self.sequencer is None:
+            return
+        sample = self.sequencer.on_command(self._now(), msg.data)
+        if sample is not None:
+            self._publish(sample)
+
+    def _on_tick(self) -> None:
+        if self.sequencer is None:
+            return
+        if isinstance(self.sequencer, LockstepSequencer):
+            sample, _ = self.sequencer.on_tick(self._now())
+        else:
+            sample = self.sequencer.on_tick(self._now())
+        if sample is not None:
+            self._publish(sample)
+
+    def _publish(self, sample: JointSample) -> None:
+        assert self.config is not None and self.state_pub is not None
+        msg = self._state_msg
+        if self.config.mode == "lockstep":
+            ns = round(sample.t * 1e9)
+            stamp = rclpy.time.Time(nanoseconds=ns).to_msg()
+            if self.values["node.publish_clock"] and self.clock_pub is not None:
+                self.clock_pub.publish(Clock(clock=stamp))
+        else:
+            stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = stamp
+        msg.position = [float(sample.position_rad[0]), float(sample.position_rad[1])]
+        msg.velocity = [float(sample.velocity_rad_s[0]), float(sample.velocity_rad_s[1])]
+        msg.effort = [float(sample.effort_nm[0]), float(sample.effort_nm[1])]
+        self.state_pub.publish(msg)
+
+    def _publish_diagnostics(self) -> None:
+        state = self._state_machine.current_state[1] if hasattr(self, "_state_machine") else ""
+        values: dict[str, Any] = {"lifecycle_state": state}
+        level, message = rc.OK, state
+        if self.configure_error:
+            level, message = rc.ERROR, f"configure failed: {self.configure_error}"
+        if self.bridge is not None:
+            fault = self.bridge.fault
+            if fault is not None and self._active:
+                level, message = rc.ERROR, fault
+            values["fault"] = fault or ""
+            values["applied_torque_nm"] = list(self.bridge.last_applied)
+            values.update({f"backend.{k}": v
+                           for k, v in self.bridge.backend.counters.as_dict().items()})
+            values.update({f"safety.{k}": v
+                           for k, v in self.bridge.safety.counters.as_dict().items()})
+        if self.sequencer is not None:
+            values.update({f"sequencer.{k}": getattr(self.sequencer.counters, k)
+                           for k in self.sequencer.counters.__slots__})
+        status = rc.status(f"{self.get_name()}: bridge", level, message, values,
+                           hardware_id=self.config.backend_type if self.config else "")
+        self.diag_pub.publish(rc.diagnostics(self, [status]))
+
+
+def shutdown_safe(bridge: Bridge) -> None:
+    """Zero torque, disable, close; never raises."""
+    try:
+        shutdown(bridge.backend)
+    except Exception as exc:  # shutting down must not fail
+        rclpy.logging.get_logger("bridge_node").error(f"shutdown: {exc}")
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run contour_control bridge_node --ros-args --params-file <yaml>``; then
+    ``ros2 lifecycle set /bridge_node configure`` and ``activate`` (the launch files do it).
+    ``--autostart`` (before ``--ros-args``) configures and activates at once."""
+    argv = list(sys.argv if args is None else args)
+    autostart = "--autostart" in argv
+    argv = [a for a in argv if a != "--autostart"]
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        node = BridgeNode()
+        if autostart:
+            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                code = 1
+            elif node.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+                code = 1
+        if code == 0:
+            rclpy.spin(node)
+    except ConfigError as exc:
+        rclpy.logging.get_logger("bridge_node").fatal(f"invalid parameters: {exc}")
+        code = 1
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if node.bridge is not None:
+                shutdown_safe(node.bridge)
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
