@@ -36,6 +36,7 @@ CAN_OP_MODE_CODES = {"cst": 10, "pt": 4}
 
 __all__ = [
     "BACKEND_TYPES",
+    "EXAMPLE_SECTION",
     "BridgeConfig",
     "CanConfig",
     "ConfigError",
@@ -161,6 +162,69 @@ class BridgeConfig:
     def build_plant(self) -> Plant:
         """The true arm with the configured uncertainty, fault and saturation."""
         return self.plant.build(self.arm)
+
+
+#: A complete ``bridge_node`` section with every bridge key at its default (docs/hardware.md).
+EXAMPLE_SECTION: dict[str, Any] = {
+    "plant": {"coriolis": "textbook", "torque_saturation": False,
+              "torque_limit_nm": [50.0, 50.0]},
+    "uncertainty": {"scale": 1.0},
+    "fault": {"onset_time_s": [1.5, 1.5], "evolution_rate_per_s": [10.0, 10.0],
+              "magnitude_scale": [1.0, 0.0]},
+    "backend": {
+        "type": "sim",
+        "rate_hz": 1000.0,
+        "mode": "lockstep",
+        "drive": {
+            "gear_ratio": [1.0, 1.0],
+            "encoder_counts_per_rev": [10000, 10000],
+            "rated_torque_nm": [10.0, 10.0],
+            "max_torque_permille": [3000, 3000],
+            "velocity_units_per_rev_s": [10000.0, 10000.0],
+            "polarity": [1, 1],
+            "position_offset_rad": [0.0, 0.0],
+        },
+        "sim": {
+            "substeps": 1,
+            "initial_position_rad": [0.0, 0.0],
+            "initial_velocity_rad_s": [0.0, 0.0],
+            "quantize_encoder": False,
+            "saturate_torque": False,
+            "friction_coulomb_nm": [0.0, 0.0],
+            "friction_viscous_nm_s_per_rad": [0.0, 0.0],
+            "actuation_delay_cycles": 0,
+            "brake_when_disabled": True,
+        },
+        "can": {
+            "interface": "socketcan",
+            "channels": ["can0", "can0"],
+            "bitrate": 1000000,
+            "node_ids": [1, 2],
+            "op_mode": "cst",
+            "configure_pdos": True,
+            "response_timeout_s": 0.01,
+            "missed_feedback_limit": 3,
+            "enable_max_cycles": 200,
+            "sdo_timeout_s": 0.5,
+        },
+        "serial": {
+            "port": "/dev/ttyACM0",
+            "baudrate": 1000000,
+            "response_timeout_s": 0.01,
+            "missed_feedback_limit": 3,
+            "card_watchdog_cycles": 20,
+            "enable_timeout_s": 0.5,
+        },
+    },
+    "safety": {
+        "command_timeout_s": 0.05,
+        "torque_limit_nm": [20.0, 20.0],
+        "position_min_rad": [-3.15, -3.15],
+        "position_max_rad": [3.15, 3.15],
+        "following_error_rad": [0.3, 0.3],
+        "contour_error_m": 0.02,
+    },
+}
 
 
 def _unflatten(data: Mapping[str, Any]) -> dict[str, Any]:

@@ -18,6 +18,7 @@ FAULT state), :meth:`SimulatedDrive.drop_out` (leaves OPERATION ENABLED without 
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 
 import can
@@ -116,6 +117,7 @@ class SimulatedDrive:
             return
         pair = self.pair
         with pair.lock:
+            pair.last_sync = time.monotonic()
             self.sync_count += 1
             pair.advance_to(self.sync_count - 1)
             rpdo = self.node.rpdo[1]
@@ -178,11 +180,19 @@ class DrivePairSimulator:
         ``backend.sim`` and the plant the simulated arm.
     bus_factory : makes the simulator's own bus for a channel; default the python-can
         ``virtual`` interface (in-process, nothing leaves the machine).
+    comm_timeout_s : the drives' communication-loss reaction (CiA 402 0x6007): an enabled
+        drive that sees no SYNC for this long goes to FAULT with zero torque and sends EMCY
+        0x8130 (life guard / heartbeat error).
     """
 
     def __init__(self, config: BridgeConfig,
-                 bus_factory: Callable[[str], can.BusABC] | None = None) -> None:
+                 bus_factory: Callable[[str], can.BusABC] | None = None,
+                 comm_timeout_s: float = 0.1) -> None:
         self.config = config
+        self.comm_timeout_s = comm_timeout_s
+        self.last_sync = time.monotonic()
+        self._stop = threading.Event()
+        self._monitor: threading.Thread | None = None
         self.rig = SimulatedRig(config.build_plant(), config.sim, config.drive, config.period_s)
         self.lock = threading.RLock()
         self._factory = bus_factory or (lambda ch: can.Bus(interface="virtual", channel=ch))
@@ -199,9 +209,26 @@ class DrivePairSimulator:
                 net.connect()
                 self.networks[ch] = net
             self.drives.append(SimulatedDrive(self, joint, self.networks[ch], cc.node_ids[joint]))
+        self._monitor = threading.Thread(target=self._watch, name="cia402-sim-watch",
+                                         daemon=True)
+        self._monitor.start()
         return self
 
+    def _watch(self) -> None:
+        while not self._stop.wait(self.comm_timeout_s / 4):
+            if time.monotonic() - self.last_sync <= self.comm_timeout_s:
+                continue
+            for d in self.drives:
+                if d.enabled:
+                    try:
+                        d.inject_fault(0x8130, 0x11)
+                    except (can.CanError, RuntimeError):
+                        d.drop_out("FAULT")
+
     def stop(self) -> None:
+        self._stop.set()
+        if self._monitor is not None:
+            self._monitor.join(timeout=1.0)
         for net in self.networks.values():
             try:
                 net.disconnect()

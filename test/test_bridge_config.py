@@ -1,0 +1,124 @@
+"""bridge_node config loader, wire helpers, and the contour-bridge-check command line."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import yaml
+
+from contour_control.params import ConfigError
+from hardware_bridge.check_cli import main
+from hardware_bridge.config import EXAMPLE_SECTION, load_bridge_config
+from hardware_bridge.protocol import (
+    MSG_STATE,
+    MSG_TORQUE,
+    PAYLOADS,
+    FrameError,
+    FrameReader,
+    JointScaling,
+    crc16,
+    decode_frame,
+    encode_frame,
+    seq_newer,
+)
+
+
+def test_example_section_loads_and_dotted_keys_are_equivalent():
+    cfg = load_bridge_config(EXAMPLE_SECTION, "x.yaml")
+    flat = {"plant": EXAMPLE_SECTION["plant"], "uncertainty": {"scale": 1.0},
+            "fault": EXAMPLE_SECTION["fault"], "backend.type": "sim",
+            "backend.can.node_ids": [1, 2], "safety.command_timeout_s": 0.05}
+    cfg2 = load_bridge_config(flat, "x.yaml")
+    assert cfg.can == cfg2.can and cfg.safety == cfg2.safety
+    assert cfg.period_s == 0.001
+
+
+@pytest.mark.parametrize(("path", "value", "key"), [
+    (("backend", "type"), "ethercat", "backend.type"),
+    (("backend", "can", "node_ids"), [1, 200], "backend.can.node_ids[1]"),
+    (("backend", "can", "interface"), "udp_multicast", "backend.can.interface"),
+    (("backend", "can", "bogus"), 1, "backend.can.bogus"),
+    (("backend", "drive", "polarity"), [1, 0], "backend.drive.polarity[1]"),
+    (("backend", "sim", "substeps"), 0, "backend.sim.substeps"),
+    (("safety", "torque_limit_nm"), [1.0], "safety.torque_limit_nm"),
+    (("safety", "position_max_rad"), [-5.0, 3.0], "safety.position_max_rad[0]"),
+    (("backend", "serial", "port"), "", "backend.serial.port"),
+])
+def test_errors_name_the_dotted_key(path, value, key):
+    sec = copy.deepcopy(EXAMPLE_SECTION)
+    node = sec
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value
+    with pytest.raises(ConfigError) as info:
+        load_bridge_config(sec, "rig.yaml")
+    assert info.value.key == key and str(info.value).startswith("rig.yaml: ")
+
+
+def test_missing_plant_section_is_named():
+    sec = copy.deepcopy(EXAMPLE_SECTION)
+    del sec["fault"]
+    with pytest.raises(ConfigError, match="fault"):
+        load_bridge_config(sec, "rig.yaml")
+
+
+def test_crc_and_frames():
+    assert crc16(b"123456789") == 0x29B1
+    payload = PAYLOADS[MSG_TORQUE].pack(1234, -4321)
+    frame = encode_frame(MSG_TORQUE, 7, payload)
+    assert frame.endswith(b"\x00") and b"\x00" not in frame[:-1]
+    assert decode_frame(frame[:-1]) == (MSG_TORQUE, 7, payload)
+    bad = bytearray(frame[:-1])
+    bad[3] ^= 0x01
+    with pytest.raises(FrameError) as e:
+        decode_frame(bytes(bad))
+    assert e.value.kind == "corrupt"
+    short = encode_frame(MSG_STATE, 1, b"\x01\x02")
+    with pytest.raises(FrameError) as e:
+        decode_frame(short[:-1])
+    assert e.value.kind == "truncated"
+    r = FrameReader()
+    assert r.feed(frame[:4]) == []
+    assert r.feed(frame[4:] + frame) == [frame[:-1], frame[:-1]]
+    assert seq_newer(0, 255) and not seq_newer(5, 5) and not seq_newer(4, 5)
+
+
+def test_scaling_round_trips():
+    s = JointScaling(10.0, 10000, 1.27, 3000, 600.0, -1, 0.5)
+    assert s.position_rad(s.counts(0.5 + 1e-3)) == pytest.approx(0.5 + 1e-3, abs=s.rad_per_count)
+    assert s.torque_nm(s.permille(3.0)) == pytest.approx(3.0, abs=0.0127)
+    assert s.permille(1e6) == -3000  # clamped at the drive's limit, polarity applied
+    assert s.velocity_rad_s(s.velocity_units(2.0)) == pytest.approx(2.0, rel=1e-3)
+
+
+def write_config(tmp_path, section):
+    path = tmp_path / "bridge.yaml"
+    path.write_text(yaml.safe_dump({"bridge_node": {"ros__parameters": section}}))
+    return str(path)
+
+
+def test_cli_bad_config_exits_2_naming_the_key(tmp_path, capsys):
+    sec = copy.deepcopy(EXAMPLE_SECTION)
+    sec["backend"]["can"]["bitrate"] = "fast"
+    code = main(["--backend", "can", "--config", write_config(tmp_path, sec)])
+    err = capsys.readouterr().err
+    assert code == 2 and "backend.can.bitrate" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("backend", ["sim", "can", "serial"])
+def test_cli_runs_against_each_simulated_device(tmp_path, capsys, backend):
+    path = write_config(tmp_path, EXAMPLE_SECTION)
+    code = main(["--backend", backend, "--config", path, "--duration", "0.05",
+                 "--simulate-device"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert f"backend {backend}: 50 cycles" in out and "50 valid samples" in out
+    assert "missed_feedback=0" in out and "fault: none" in out
+
+
+def test_cli_without_hardware_fails_cleanly(tmp_path, capsys):
+    sec = copy.deepcopy(EXAMPLE_SECTION)
+    sec["backend"]["serial"]["port"] = str(tmp_path / "no-such-tty")
+    code = main(["--backend", "serial", "--config", write_config(tmp_path, sec)])
+    assert code == 1 and "cannot open" in capsys.readouterr().err
