@@ -3,8 +3,8 @@
 The same joint controller with and without the CCC layer (eq 42), on the steady part of the
 run, in three settings:
 
-* the paper's CCC gains (Kp = 500, Kd = 100) as printed;
-* the same gains expressed in SI units: the paper's eq (47) path is in units of
+* the file's CCC gains as they are (for config/simulation.yaml, the paper's Kp = 500, Kd = 100);
+* the same gains read as per path unit and expressed in SI: the paper's eq (47) path is in units of
   ``path.unit_m`` metres, so a contour error of eps metres is eps / unit_m path units and a
   gain K per path unit is K / unit_m per metre (Kp = 5000 N/m, Kd = 1000 N s/m for 0.1 m);
 * joints that respond differently, the case the paper says CCC is for: the controller's model
@@ -54,11 +54,13 @@ def study_settings(config: Config) -> dict[str, Config]:
         model_error=ModelError(mass_scale=(1.0, 0.5), inertia_scale=(1.0, 0.5)),
     )
     return {
-        f"paper CCC gains (Kp {ccc.kp:g}, Kd {ccc.kd:g})": config,
-        f"SI CCC gains (Kp {ccc.kp / unit:g} N/m, Kd {ccc.kd / unit:g} N s/m)": replace(
+        f"file's CCC gains (Kp {ccc.kp:g}, Kd {ccc.kd:g})": config,
+        f"gains / unit_m (Kp {ccc.kp / unit:g}, Kd {ccc.kd / unit:g})": replace(
             config, controller=si
         ),
-        "SI gains, joints unlike (link-2 model 50 % light, PID joint 2 4x softer)": mismatched,
+        "gains / unit_m, joints unlike (link-2 model 50 % light, PID joint 2 4x softer)": (
+            mismatched
+        ),
     }
 
 
