@@ -1,0 +1,152 @@
+"""composed_node: controller and backend in one process, in a dedicated loop thread.
+
+No DDS inside the loop: :class:`~contour_control.nodes.loop.ControlLoop` reads the backend,
+runs :class:`ControlCore` and writes the torque through the safety layer at ``node.rate_hz``
+(default ``backend.rate_hz``) against absolute deadlines, optionally with SCHED_FIFO,
+mlockall and CPU pinning (``node.realtime``; each that fails is logged as a warning and the
+loop runs anyway). The node publishes the same monitoring topics as the split setup,
+decimated by ``node.monitor_decimation``, from the executor thread: the loop only appends
+to a bounded deque and never blocks on ROS. All settings come from ``config_file`` (the
+ROS 2 parameter file of the split setup: its planner_node, controller_node and bridge_node
+sections).
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import rclpy
+import rclpy.executors
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from contour_control.nodes import parameters as schema
+from contour_control.nodes import ros_common as rc
+from contour_control.nodes.control_core import (
+    ADAPTIVE_FIELDS,
+    CONTOUR_FIELDS,
+    TRACKING_FIELDS,
+    ControlCore,
+)
+from contour_control.nodes.loop import ControlLoop
+from contour_control.nodes.reference_table import decode, encode, sample_trajectory
+from contour_control.params import ConfigError, load_config
+from contour_control.planning import PlanningError, build_trajectory, load_planner_section
+from hardware_bridge.backends import make_backend
+from hardware_bridge.bridge import Bridge
+from hardware_bridge.config import load_bridge_file
+from hardware_bridge.safety import SafetyLayer
+
+SOURCE = "composed_node parameters"
+
+
+def build_loop(config_file: str, rate_hz: float, decimation: int) -> ControlLoop:
+    """Everything of the composed loop from one parameter file (raises ConfigError)."""
+    config = load_config(config_file)
+    bridge_cfg = load_bridge_file(config_file)
+    arm = config.arm.params
+    section = load_planner_section(config.planner_section, config.source, arm)
+    try:
+        trajectory = build_trajectory(section.path, section.planner, arm)
+    except PlanningError as exc:
+        raise ConfigError(config_file, "planner", str(exc)) from exc
+    table = encode(sample_trajectory(trajectory, section.planner.table_period_s))
+    period = 1.0 / (rate_hz if rate_hz > 0.0 else bridge_cfg.rate_hz)
+    core = ControlCore(config.controller, config.control_model, arm, period)
+    core.set_reference(decode(table.labels, table.sizes, table.data))
+    bridge = Bridge(make_backend(bridge_cfg), SafetyLayer(bridge_cfg.safety, bridge_cfg.arm))
+    return ControlLoop(bridge, core, period, decimation)
+
+
+class ComposedNode(Node):
+    """See the module docstring; ``kwargs`` go to ``rclpy.node.Node``."""
+
+    def __init__(self, node_name: str = "composed_node", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.values = rc.declare(self, schema.NODE_SCHEMAS["composed_node"], SOURCE)
+        v = self.values
+        self.loop = build_loop(v["config_file"], v["node.rate_hz"], v["node.monitor_decimation"])
+        self.joint_names = list(load_config(v["config_file"]).arm.joint_names)
+        self.state_pub = self.create_publisher(JointState, "/joint_states", rc.MONITOR_QOS)
+        self.command_pub = self.create_publisher(Float64MultiArray,
+                                                 "/effort_controller/commands", rc.MONITOR_QOS)
+        self.contour_pub = self.create_publisher(Float64MultiArray, "~/contour_error",
+                                                 rc.MONITOR_QOS)
+        self.tracking_pub = self.create_publisher(Float64MultiArray, "~/tracking_error",
+                                                  rc.MONITOR_QOS)
+        self.adaptive_pub = self.create_publisher(Float64MultiArray, "~/adaptive_estimate",
+                                                  rc.MONITOR_QOS)
+        self.diag_pub = self.create_publisher(rc.DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(self.loop.period_s * self.loop.decimation, self._drain)
+        self.create_timer(v["node.diagnostics_period_s"], self._publish_diagnostics)
+        duration = v["node.duration_s"]
+        max_cycles = round(duration / self.loop.period_s) if duration > 0 else 0
+        self.loop.start(v["node.realtime"], v["node.priority"], v["node.cpu"], max_cycles)
+        self.get_logger().info(
+            f"loop at {1.0 / self.loop.period_s:g} Hz, {self.loop.core.config.type}")
+        self._warned = 0
+
+    def _drain(self) -> None:
+        for warning in self.loop.warnings[self._warned:]:
+            self.get_logger().warning(warning)
+        self._warned = len(self.loop.warnings)
+        while self.loop.monitor:
+            sample, out = self.loop.monitor.popleft()
+            msg = JointState()
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.name = self.joint_names
+            msg.position = [float(x) for x in sample.position_rad]
+            msg.velocity = [float(x) for x in sample.velocity_rad_s]
+            msg.effort = [float(x) for x in sample.effort_nm]
+            self.state_pub.publish(msg)
+            if out is not None:
+                self.command_pub.publish(rc.multiarray(self.joint_names, out.tau))
+                self.contour_pub.publish(rc.multiarray(CONTOUR_FIELDS, out.contour))
+                self.tracking_pub.publish(rc.multiarray(TRACKING_FIELDS, out.tracking))
+                self.adaptive_pub.publish(rc.multiarray(ADAPTIVE_FIELDS, out.adaptive))
+
+    def _publish_diagnostics(self) -> None:
+        s = self.loop.stats
+        bridge = self.loop.bridge
+        fault = bridge.fault
+        level = rc.ERROR if fault and self.loop.running else rc.OK
+        values: dict[str, Any] = {
+            "running": self.loop.running, "cycles": s.cycles, "overruns": s.overruns,
+            "max_lateness_s": s.max_lateness_s, "cycles_without_command": s.no_command,
+            "fault": fault or "",
+        }
+        values.update({f"safety.{k}": n for k, n in bridge.safety.counters.as_dict().items()})
+        values.update({f"backend.{k}": n for k, n in bridge.backend.counters.as_dict().items()})
+        status = rc.status(f"{self.get_name()}: loop", level, fault or "running", values)
+        self.diag_pub.publish(rc.diagnostics(self, [status]))
+
+    def destroy_node(self) -> None:
+        self.loop.stop()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run contour_control composed_node --ros-args -p config_file:=<yaml>``."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = ComposedNode()
+        rclpy.spin(node)
+    except ConfigError as exc:
+        rclpy.logging.get_logger("composed_node").fatal(f"invalid parameters: {exc}")
+        code = 1
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,177 @@
+"""controller_node and bridge_node with real rclpy in one executor: malformed inputs, a late
+reference, runtime gains, lifecycle transitions."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pytest
+
+
+@pytest.fixture
+def probe(rclpy_context: Any, ros_executor: Any) -> Any:
+    """A node that publishes JointStates and records torque commands."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from contour_control.nodes import ros_common as rc
+
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    node = rclpy.create_node("probe", context=rclpy_context)
+    record = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    node.commands = []
+    node.states = []
+    node.state_pub = node.create_publisher(JointState, "/joint_states", rc.CONTROL_QOS)
+    node.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                             lambda m: node.commands.append(list(m.data)), record)
+    node.create_subscription(JointState, "/joint_states",
+                             lambda m: node.states.append(m), record)
+    ros_executor.add_node(node)
+
+    def send(names: list[str], pos: list[float], vel: list[float], t: float) -> None:
+        msg = JointState()
+        msg.header.stamp.sec = int(t)
+        msg.header.stamp.nanosec = round((t - int(t)) * 1e9)
+        msg.name, msg.position, msg.velocity = names, pos, vel
+        node.state_pub.publish(msg)
+
+    node.send = send
+    return node
+
+
+def _wait_matched(executor: Any, helpers: Any, pub: Any) -> None:
+    assert helpers.spin_until(executor, lambda: pub.get_subscription_count() > 0, 5.0)
+
+
+def test_controller_rejects_bad_states_and_waits_for_the_reference(
+        rclpy_context: Any, ros_executor: Any, probe: Any, ros_helpers: Any) -> None:
+    from contour_control.nodes.controller_node import ControllerNode
+    from contour_control.nodes.planner_node import PlannerNode
+
+    spin = ros_helpers.spin_until
+    controller = ControllerNode(**ros_helpers.node_kwargs(rclpy_context))
+    ros_executor.add_node(controller)
+    _wait_matched(ros_executor, ros_helpers, probe.state_pub)
+
+    # valid state but no reference yet: no torque
+    probe.send(["joint1", "joint2"], [0.3, 0.3], [0.0, 0.0], 1.0)
+    assert spin(ros_executor, lambda: controller.core.counters.no_reference >= 1, 5.0)
+    assert probe.commands == []
+
+    planner = PlannerNode(**ros_helpers.node_kwargs(rclpy_context))
+    ros_executor.add_node(planner)
+    assert spin(ros_executor, lambda: controller.core.reference is not None, 10.0)
+
+    bad = [
+        (["joint1"], [0.3], [0.0]),                              # missing joint
+        (["joint1", "joint2"], [0.3], [0.0, 0.0]),               # wrong length
+        (["joint1", "joint2"], [0.3, math.nan], [0.0, 0.0]),     # NaN
+        (["joint1", "joint1"], [0.3, 0.3], [0.0, 0.0]),          # duplicate
+    ]
+    for i, (names, pos, vel) in enumerate(bad):
+        probe.send(names, pos, vel, 2.0 + 0.001 * i)
+        assert spin(ros_executor,
+                    lambda i=i: controller.mapper.counters.rejected_total >= i + 1, 5.0)
+    spin(ros_executor, lambda: False, 0.1)
+    assert probe.commands == []
+
+    # reordered names with an extra joint: accepted, torque in joint_names order
+    probe.send(["joint2", "gripper", "joint1"], [0.3, 0.0, 0.3], [0.0, 0.0, 0.0], 3.0)
+    assert spin(ros_executor, lambda: len(probe.commands) == 1, 5.0)
+    tau = probe.commands[0]
+    assert len(tau) == 2 and all(math.isfinite(v) for v in tau)
+    assert controller.mapper.counters.rejected_total == 4
+
+
+def test_gain_changes_are_validated_then_applied(
+        rclpy_context: Any, ros_executor: Any, ros_helpers: Any) -> None:
+    from rclpy.parameter import Parameter
+
+    from contour_control.nodes.controller_node import ControllerNode
+
+    controller = ControllerNode(**ros_helpers.node_kwargs(rclpy_context))
+    ros_executor.add_node(controller)
+    before = controller.core.config
+
+    result = controller.set_parameters([Parameter("surface.alpha", value=4)])[0]
+    assert not result.successful and "surface.alpha" in result.reason
+    assert controller.core.config is before
+
+    result = controller.set_parameters([Parameter("pid.kp", value=[1.0, 2.0, 3.0])])[0]
+    assert not result.successful and "pid.kp" in result.reason
+
+    result = controller.set_parameters([Parameter("controller.type", value="pid")])[0]
+    assert not result.successful  # read-only: structural
+
+    state = controller.core.controller.state
+    result = controller.set_parameters([Parameter("antsmc.xi", value=1000.0)])[0]
+    assert result.successful
+    assert controller.core.config.antsmc.xi == pytest.approx(1000.0)
+    assert controller.core.counters.gain_updates == 1
+    assert controller.core.controller.state == state
+
+
+def test_bridge_lifecycle_transitions(rclpy_context: Any, ros_executor: Any, probe: Any,
+                                      ros_helpers: Any) -> None:
+    from lifecycle_msgs.msg import State
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    from hardware_bridge.bridge_node import BridgeNode
+
+    spin = ros_helpers.spin_until
+    free_run = dict(ros_helpers.LOCKSTEP_BRIDGE, **{"backend.mode": "free_run",
+                                                    "backend.rate_hz": 200.0})
+    bridge = BridgeNode(**ros_helpers.node_kwargs(rclpy_context, **free_run))
+    ros_executor.add_node(bridge)
+
+    def state() -> int:
+        return bridge._state_machine.current_state[0]
+
+    assert state() == State.PRIMARY_STATE_UNCONFIGURED
+    assert bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    assert state() == State.PRIMARY_STATE_INACTIVE
+    backend = bridge.bridge.backend
+    assert backend._open and not backend.enabled  # opened, not powered
+    spin(ros_executor, lambda: False, 0.1)
+    assert probe.states == []  # inactive: nothing published
+
+    assert bridge.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    assert backend.enabled
+    assert spin(ros_executor, lambda: len(probe.states) >= 5, 5.0)
+    msg = probe.states[-1]
+    assert list(msg.name) == ["joint1", "joint2"] and len(msg.effort) == 2
+
+    assert bridge.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+    assert not backend.enabled and bridge.bridge.last_applied == (0.0, 0.0)
+    n = len(probe.states)
+    spin(ros_executor, lambda: False, 0.1)
+    assert len(probe.states) <= n + 1
+
+    assert bridge.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+    assert state() == State.PRIMARY_STATE_UNCONFIGURED
+    assert not backend._open and bridge.bridge is None
+
+    assert bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    assert bridge.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    backend = bridge.bridge.backend
+    assert bridge.trigger_shutdown() == TransitionCallbackReturn.SUCCESS
+    assert state() == State.PRIMARY_STATE_FINALIZED
+    assert not backend.enabled and not backend._open
+
+
+def test_bridge_configure_fails_cleanly_on_bad_parameters(
+        rclpy_context: Any, ros_executor: Any, ros_helpers: Any) -> None:
+    from lifecycle_msgs.msg import State
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    from hardware_bridge.bridge_node import BridgeNode
+
+    bad = dict(ros_helpers.LOCKSTEP_BRIDGE, **{"backend.type": "warp_drive"})
+    bridge = BridgeNode(**ros_helpers.node_kwargs(rclpy_context, **bad))
+    ros_executor.add_node(bridge)
+    assert bridge.trigger_configure() == TransitionCallbackReturn.FAILURE
+    assert bridge._state_machine.current_state[0] == State.PRIMARY_STATE_UNCONFIGURED
+    assert "backend.type" in bridge.configure_error
