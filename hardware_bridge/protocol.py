@@ -157,11 +157,16 @@ def decode_frame(packet: bytes) -> tuple[int, int, bytes]:
     try:
         body = cobs.decode(packet)
     except cobs.DecodeError as exc:
-        raise FrameError("corrupt", f"COBS: {exc}") from exc
+        # A COBS code byte pointing past the end: the frame was cut short.
+        kind = "truncated" if "not enough input" in str(exc) else "corrupt"
+        raise FrameError(kind, f"COBS: {exc}") from exc
     if len(body) < _HEADER.size + _CRC.size:
         raise FrameError("truncated", f"{len(body)} bytes")
     data, (crc,) = body[:-2], _CRC.unpack(body[-2:])
     if crc16(data) != crc:
+        layout = PAYLOADS.get(body[0])
+        if layout is not None and len(body) < _HEADER.size + layout.size + _CRC.size:
+            raise FrameError("truncated", f"CRC mismatch, {len(body)} bytes for its type")
         raise FrameError("corrupt", "CRC mismatch")
     msg_type, seq = _HEADER.unpack_from(data)
     layout = PAYLOADS.get(msg_type)

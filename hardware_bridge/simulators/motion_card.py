@@ -14,6 +14,8 @@ import select
 import threading
 import tty
 
+from cobs import cobs
+
 from hardware_bridge.config import BridgeConfig
 from hardware_bridge.protocol import (
     MSG_DISABLE,
@@ -75,7 +77,7 @@ class MotionCardSimulator:
 
     # --- fault injection ----------------------------------------------------------------
     def corrupt_next(self, n: int = 1) -> None:
-        """Flip one bit inside each of the next ``n`` STATE frames."""
+        """Flip one payload bit in each of the next ``n`` STATE frames (CRC then fails)."""
         with self._lock:
             self._corrupt += n
 
@@ -206,10 +208,10 @@ class MotionCardSimulator:
             self._truncate -= 1 if truncate else 0
         out = frame
         if corrupt:
-            b = bytearray(frame)
-            i = len(b) // 2
-            b[i] ^= 0x10 if b[i] != 0x10 else 0x20  # never create a 0x00 delimiter
-            out = bytes(b)
+            # A bit error in the payload: the framing survives, the CRC does not match.
+            body = bytearray(cobs.decode(frame[:-1]))
+            body[len(body) // 2] ^= 0x10
+            out = cobs.encode(bytes(body)) + b"\x00"
         elif truncate:
             out = frame[: len(frame) // 2] + b"\x00"
         if self.mute:
