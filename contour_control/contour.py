@@ -33,8 +33,13 @@ def contour_error(x: float, y: float, ref: ReferenceSample) -> tuple[float, floa
 
 
 def contour_error_rate(vx: float, vy: float, nx: float, ny: float, ref: ReferenceSample) -> float:
-    """Rate of the contour error [m/s]: n . (v - v_d), exact for a line (n constant) and, for
-    an arc traversed tangentially, equal to n . v."""
+    """Rate of the contour error [m/s] for an end-effector velocity (vx, vy).
+
+    Line: n . (v - v_d), exact since n is constant along a segment. Arc: the error
+    turn (R - |P - centre|) does not depend on P_d, so its rate is n . v.
+    """
+    if ref.kind == ARC:
+        return nx * vx + ny * vy
     return nx * (vx - ref.dx) + ny * (vy - ref.dy)
 
 

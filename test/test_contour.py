@@ -155,11 +155,6 @@ def test_gradient_is_consistent_with_the_error(kind: str) -> None:
         assert abs(contour_error(px - h * nx, py - h * ny, ref)[0]) < abs(eps) or abs(eps) < 1e-4
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="contour_error_rate subtracts n.v_d for arcs too; eps = turn (R - |P - c|) does not "
-    "depend on P_d, so its rate is n.v (lead to fix: return nx*vx + ny*vy for ARC)",
-)
 def test_arc_error_rate_is_the_time_derivative_of_the_error() -> None:
     # End effector lagging the reference by 0.05 rad of arc, 2 mm outside the circle, moving
     # with v; the arc (centre, radius) is fixed, so deps/dt is that of |P(t) - c| alone.
