@@ -29,7 +29,7 @@ _contour_setup_env() {
     || return 1
   have="$(cat "$stamp_file" 2>/dev/null || true)"
   if [ "${CONTOUR_FORCE_INSTALL:-0}" = 1 ] || [ "$want" != "$have" ] \
-     || ! "$venv/bin/python" -c 'import rclpy, contour_control, pytest' >/dev/null 2>&1; then
+     || ! "$venv/bin/python" -c 'import rclpy, contour_control, hardware_bridge, pytest' >/dev/null 2>&1; then
     echo "setup-env: installing -e '.[test,ros]' into $venv" >&2
     "$venv/bin/python" -m pip install -q --upgrade pip setuptools wheel </dev/null || return 1
     "$venv/bin/python" -m pip install -q -e "$repo[test,ros]" </dev/null || return 1

@@ -13,12 +13,11 @@ import pytest
 def probe(rclpy_context: Any, ros_executor: Any) -> Any:
     """A node that publishes JointStates and records torque commands."""
     import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
     from contour_control.nodes import ros_common as rc
-
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     node = rclpy.create_node("probe", context=rclpy_context)
     record = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)

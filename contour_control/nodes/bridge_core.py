@@ -13,6 +13,10 @@ from then on the plant advances once per period on the wall clock so states keep
 
 Free run (``free_run``): each tick reads a state and applies the latest accepted command;
 the safety layer's time base is the caller's monotonic clock.
+
+In both modes the watchdog starts with the first accepted command: until a controller has
+spoken, zero torque is held (a bridge activated before DDS discovery has matched the
+controller must not trip). After that, silence longer than the timeout trips it.
 """
 
 from __future__ import annotations
@@ -53,6 +57,7 @@ class LockstepSequencer:
         self.sample: JointSample | None = None
         self._t_offered = 0.0
         self._t_waiting_since = 0.0
+        self.commanded = False
 
     def start(self, now_s: float) -> JointSample:
         """Enable and arm; returns the state at the start (to publish)."""
@@ -75,6 +80,7 @@ class LockstepSequencer:
         if not self.bridge.submit(self.sample.t, tau):
             self.counters.commands_rejected += 1
             return None
+        self.commanded = True
         return self._advance(now_s)
 
     def on_tick(self, now_s: float) -> tuple[JointSample | None, bool]:
@@ -83,7 +89,7 @@ class LockstepSequencer:
             return None, False
         if self.tripped:
             return self._advance(now_s), False
-        if now_s - self._t_waiting_since > self.timeout_s:
+        if self.commanded and now_s - self._t_waiting_since > self.timeout_s:
             self.counters.watchdog_trips += 1
             self.bridge.safety.counters.watchdog_trips += 1
             self.bridge.safety.trip(
@@ -112,6 +118,7 @@ class FreeRunSequencer:
         self.bridge = bridge
         self.counters = SequencerCounters()
         self.sample: JointSample | None = None
+        self.commanded = False
 
     def start(self, now_s: float) -> JointSample:
         self.bridge.backend.enable()
@@ -125,10 +132,19 @@ class FreeRunSequencer:
 
     def on_command(self, now_s: float, tau: Sequence[float]) -> None:
         self.counters.commands += 1
+        if not self.commanded and not self.tripped:
+            self.bridge.safety.arm(now_s)
         if not self.bridge.submit(now_s, tau):
             self.counters.commands_rejected += 1
+            return
+        self.commanded = True
 
     def on_tick(self, now_s: float) -> JointSample:
-        self.sample = self.bridge.cycle(now_s)
+        if self.commanded:
+            self.sample = self.bridge.cycle(now_s)
+        else:
+            self.sample = self.bridge.read()
+            self.bridge.backend.write_torque((0.0, 0.0))
+            self.bridge.last_applied = (0.0, 0.0)
         self.counters.steps += 1
         return self.sample
