@@ -100,3 +100,154 @@ def test_console_scripts_of_the_team_spec() -> None:
         "bridge_node": "hardware_bridge.bridge_node:main",
         "composed_node": "contour_control.nodes.composed_node:main",
     }
+
+
+# ---------------------------------------------------------------- imports and dependencies
+IMPORT_TO_KEY = {
+    "numpy": "python3-numpy",
+    "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib",
+    "can": "python3-can",
+    "serial": "python3-serial",
+    "canopen": "canopen-pip",
+    "rclpy": "rclpy",
+    "std_msgs": "std_msgs",
+    "sensor_msgs": "sensor_msgs",
+    "diagnostic_msgs": "diagnostic_msgs",
+    "lifecycle_msgs": "lifecycle_msgs",
+    "rosgraph_msgs": "rosgraph_msgs",
+    "rcl_interfaces": "rcl_interfaces",
+    "builtin_interfaces": "builtin_interfaces",
+    "launch": "launch",
+    "launch_ros": "launch_ros",
+}
+PIP_ONLY = {"cobs": "no rosdep key; pip install cobs (setup.py install_requires)"}
+FIRST_PARTY = {"contour_control", "hardware_bridge"}
+
+
+def _optional_imports(tree: ast.Module) -> set[str]:
+    """Modules imported inside ``try: ... except ImportError`` somewhere in the file: optional
+    extras, not dependencies (the file may import them again where they are needed)."""
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Try) and any(
+            isinstance(h.type, ast.Name) and h.type.id in ("ImportError", "ModuleNotFoundError")
+            for h in node.handlers
+        ):
+            for stmt in node.body:
+                for n in ast.walk(stmt):
+                    if isinstance(n, ast.Import):
+                        out.update(a.name.split(".")[0] for a in n.names)
+                    elif isinstance(n, ast.ImportFrom) and n.module and n.level == 0:
+                        out.add(n.module.split(".")[0])
+    return out
+
+
+def _third_party_imports() -> dict[str, set[str]]:
+    import sys
+
+    stdlib = set(sys.stdlib_module_names) | {"__future__"}
+    found: dict[str, set[str]] = {}
+    files = [*(REPO / "contour_control").rglob("*.py"), *(REPO / "hardware_bridge").rglob("*.py"),
+             *(REPO / "launch").glob("*.py")]
+    for path in files:
+        tree = ast.parse(path.read_text())
+        optional = _optional_imports(tree)
+        for node in ast.walk(tree):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            for name in names:
+                top = name.split(".")[0]
+                if top not in stdlib and top not in FIRST_PARTY and top not in optional:
+                    found.setdefault(top, set()).add(str(path.relative_to(REPO)))
+    return found
+
+
+def test_every_third_party_import_has_an_exec_depend() -> None:
+    exec_depends = {e.text for e in package_xml().findall("exec_depend")}
+    for module, files in sorted(_third_party_imports().items()):
+        if module in PIP_ONLY:
+            assert module in (REPO / "package.xml").read_text()  # documented there
+            continue
+        assert module in IMPORT_TO_KEY, f"{module} (in {sorted(files)}) has no rosdep mapping"
+        assert IMPORT_TO_KEY[module] in exec_depends, f"package.xml lacks {IMPORT_TO_KEY[module]}"
+
+
+def test_runtime_imports_are_install_requires() -> None:
+    requires = set(ast.literal_eval(setup_keyword("install_requires")))
+    pip_names = {"numpy": "numpy", "yaml": "pyyaml", "matplotlib": "matplotlib",
+                 "can": "python-can", "canopen": "canopen", "serial": "pyserial",
+                 "cobs": "cobs"}
+    for module in _third_party_imports():
+        if module in pip_names:
+            assert pip_names[module] in requires, module
+
+
+def test_console_script_targets_exist() -> None:
+    for name, target in console_scripts().items():
+        module, func = target.split(":")
+        path = REPO / (module.replace(".", "/") + ".py")
+        assert path.is_file(), f"{name}: {path} missing"
+        functions = {n.name for n in ast.parse(path.read_text()).body
+                     if isinstance(n, ast.FunctionDef)}
+        assert func in functions, f"{name}: {target} has no {func}()"
+
+
+# ---------------------------------------------------------------- shipped parameter files
+def _yaml_files() -> list[Path]:
+    return sorted((REPO / "config").glob("*.yaml"))
+
+
+def _type_ok(spec_type: str, value: object) -> bool:
+    scalar = {
+        "double": lambda v: isinstance(v, float),
+        "integer": lambda v: isinstance(v, int) and not isinstance(v, bool),
+        "bool": lambda v: isinstance(v, bool),
+        "string": lambda v: isinstance(v, str),
+    }
+    if spec_type.endswith("_array"):
+        inner = scalar[spec_type.removesuffix("_array")]
+        return isinstance(value, list) and bool(value) and all(inner(v) for v in value)
+    return scalar[spec_type](value)
+
+
+def test_shipped_yaml_keys_are_declared_by_their_node_with_the_right_type() -> None:
+    import yaml
+
+    from contour_control.nodes.parameters import NODE_SCHEMAS, flatten
+
+    checked = 0
+    for path in _yaml_files():
+        data = yaml.safe_load(path.read_text())
+        shared = flatten(data.get("/**", {}).get("ros__parameters", {}))
+        for node, schema in NODE_SCHEMAS.items():
+            if node not in data:
+                continue
+            specs = {s.name: s for s in schema}
+            values = {**shared, **flatten(data[node]["ros__parameters"])}
+            for key, value in values.items():
+                assert key in specs, f"{path.name}: {node} does not declare {key}"
+                assert _type_ok(specs[key].type, value), (
+                    f"{path.name}: {node}.{key} = {value!r} is not a {specs[key].type} "
+                    "(rclpy rejects it; write 1.0, not 1, for doubles)")
+                checked += 1
+            for spec in schema:
+                if spec.default is None and not spec.optional:
+                    assert spec.name in values, f"{path.name}: {node} needs {spec.name}"
+    assert checked > 0 or not _yaml_files()
+
+
+def test_node_schemas_cover_the_loaders() -> None:
+    """Vice versa: what the nodes declare is what the owners' loaders accept."""
+    import yaml
+
+    from contour_control.nodes.controller_node import load_controller_values
+    from contour_control.nodes.parameters import flatten
+
+    path = REPO / "config" / "simulation.yaml"
+    data = yaml.safe_load(path.read_text())
+    values = flatten(data["controller_node"]["ros__parameters"])
+    load_controller_values(values, str(path))  # every declared controller key is accepted
