@@ -31,9 +31,11 @@ ARM = TwoLinkParams()
 """The nominal arm of Section 5.1."""
 
 SINGULARITY_THRESHOLD_RAD = 1e-3
-"""Not in the paper: epsilon of the C1 continuation of sig^p near e = 0 (sliding_surface.py)."""
-UNCERTAINTY_BOUND_NM = 50.0
-"""Not in the paper: NTSMC's a-priori ||K||_max; |phi| <= 4.4 N m at rest and |f| <= 49 N m."""
+"""Not in the paper: epsilon of the C1 continuation of sig^p near e = 0 (sliding_surface.py);
+the value of config/simulation.yaml."""
+UNCERTAINTY_BOUND_NM = 55.0
+"""Not in the paper: NTSMC's a-priori ||K||_max = ||phi|| + ||f|| for |dq| <= 2 rad/s
+(docs/model.md)."""
 ESTIMATE_LIMIT_NM = (100.0, 100.0)
 """Not in the paper: projection bound of K-hat, twice the largest fault torque."""
 INTEGRAL_LIMIT_RAD_S = (1.0, 1.0)
@@ -85,6 +87,36 @@ def paper_config(controller_type: str = "ccc_antsmc", **antsmc_changes: object) 
         antsmc=replace(antsmc, **antsmc_changes),
         ccc=CrossCouplingGains(kp=500.0, kd=100.0, sign="negative_feedback"),
     )
+
+
+def khz_config(controller_type: str = "ccc_antsmc") -> ControllerConfig:
+    """The gains designed for a 1 kHz zero-order-hold loop (config/simulation_1khz.yaml,
+    docs/model.md section 7); use with a torque limit of KHZ_TORQUE_LIMIT_NM. The paper's own
+    gains diverge at 1 ms (Kd dt / M22 = 3.8 for PID; the reaching law's loop gain for SMC)."""
+    surface = SurfaceGains(
+        c1=(5.0, 5.0), c2=(5.0, 5.0), eta=(0.5, 0.5), alpha=3, beta=5,
+        singularity_threshold_rad=1e-2,
+    )  # fmt: skip
+    upsilon = (180.0, 34.0)
+    return ControllerConfig(
+        type=controller_type,
+        model_coriolis="textbook",
+        pid=PIDGains(
+            kp=(1440.0, 272.0),
+            ki=(5760.0, 1088.0),
+            kd=(72.0, 13.6),
+            integral_limit=INTEGRAL_LIMIT_RAD_S,
+        ),
+        ntsmc=NTSMCGains(surface, upsilon, UNCERTAINTY_BOUND_NM, "elementwise"),
+        antsmc=ANTSMCGains(
+            surface, upsilon, 2000.0, "lyapunov", "upsilon", "elementwise", (60.0, 20.0)
+        ),
+        ccc=CrossCouplingGains(kp=5000.0, kd=100.0, sign="negative_feedback"),
+    )
+
+
+KHZ_TORQUE_LIMIT_NM = (80.0, 20.0)
+"""Actuator limit that goes with :func:`khz_config`."""
 
 
 def sim_config(

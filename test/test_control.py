@@ -7,10 +7,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
-from support import ARM, Line, SetPoint, paper_config, paper_surface, sim_config
+from support import (
+    ARM,
+    KHZ_TORQUE_LIMIT_NM,
+    Line,
+    SetPoint,
+    khz_config,
+    paper_config,
+    paper_surface,
+    sim_config,
+)
 
 from contour_control.control import (
     ANTSMC,
@@ -33,6 +43,7 @@ from contour_control.model import (
     jacobian,
     lumped_uncertainty,
 )
+from contour_control.params import load_config
 from contour_control.simulation import SimulationResult, simulate
 
 RNG_SEED = 7
@@ -249,7 +260,10 @@ def paper_law_run() -> tuple[SimulationResult, np.ndarray]:
     return fault_run("paper", FAST_XI)
 
 
-def test_lyapunov_adaptive_law_tracks_uncertainty_and_fault(lyapunov_run) -> None:  # type: ignore[no-untyped-def]
+FaultRun = tuple[SimulationResult, np.ndarray]
+
+
+def test_lyapunov_adaptive_law_tracks_uncertainty_and_fault(lyapunov_run: FaultRun) -> None:
     result, k_true = lyapunov_run
     assert result.stable, result.message
     khat = result.adaptive_estimate
@@ -272,7 +286,9 @@ def test_lyapunov_adaptive_law_tracks_uncertainty_and_fault(lyapunov_run) -> Non
     assert np.abs(result.joint_error[-1]).max() < 1e-4
 
 
-def test_paper_adaptive_law_drives_the_estimate_away(lyapunov_run, paper_law_run) -> None:  # type: ignore[no-untyped-def]
+def test_paper_adaptive_law_drives_the_estimate_away(
+    lyapunov_run: FaultRun, paper_law_run: FaultRun
+) -> None:
     # Eq (25), dK-hat/dt = +xi M^-1 s, is positive feedback on s: K-hat runs the wrong way
     # until the projection bound stops it, and the error is far larger than with -xi s.
     good, k_true = lyapunov_run
@@ -443,3 +459,15 @@ def test_factory_builds_each_type_and_rejects_unknown_ones() -> None:
     assert isinstance(make_controller(config, ARM), CrossCoupled)  # config.type = ccc_antsmc
     with pytest.raises(ValueError, match="ccc_ntsmc"):
         make_controller(config, ARM, "lqr")
+
+
+def test_in_code_gain_sets_are_the_shipped_config_files() -> None:
+    # The tests exercise the gains the package ships: support.py builds them in code, and they
+    # must not drift from config/simulation.yaml and config/simulation_1khz.yaml.
+    config_dir = Path(__file__).resolve().parents[1] / "config"
+    paper = load_config(config_dir / "simulation.yaml")
+    assert paper.controller == paper_config()
+    assert paper.arm.params == ARM
+    khz = load_config(config_dir / "simulation_1khz.yaml")
+    assert khz.controller == khz_config()
+    assert khz.plant.torque_limit_nm == KHZ_TORQUE_LIMIT_NM

@@ -8,6 +8,7 @@ printed under eq (43), energy conservation of the unforced arm, and agreement wi
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -338,7 +339,7 @@ def test_inverse_kinematics_rejects_points_outside_the_annulus() -> None:
 
 
 @pytest.fixture(scope="module")
-def pin_arm():  # type: ignore[no-untyped-def]
+def pin_arm() -> tuple[Any, Any, Any, int]:
     """The Section 5.1 arm built in Pinocchio: revolute z joints, links along x, the centre of
     mass at r_i on the link, inertia I_i about the centre of mass, gravity along -y."""
     pin = pytest.importorskip("pinocchio")
@@ -365,7 +366,7 @@ def pin_arm():  # type: ignore[no-untyped-def]
     return pin, model, model.createData(), tip
 
 
-def test_dynamics_match_pinocchio(pin_arm) -> None:  # type: ignore[no-untyped-def]
+def test_dynamics_match_pinocchio(pin_arm: tuple[Any, Any, Any, int]) -> None:
     pin, model, data, tip = pin_arm
     plant = Plant(uncertainty_scale=0.0, fault=None)
     rng = np.random.default_rng(RNG_SEED)
