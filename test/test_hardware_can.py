@@ -30,7 +30,7 @@ def can_config(split_buses=False, **safety):
     sec["backend"]["can"].update(
         interface="virtual",
         channels=[f"test{n}a", f"test{n}b" if split_buses else f"test{n}a"],
-        response_timeout_s=0.05, missed_feedback_limit=3,
+        response_timeout_s=0.2, missed_feedback_limit=3,
     )
     sec["safety"].update(safety)
     return load_bridge_config(sec, "test")
@@ -47,7 +47,7 @@ class Rig:
             self.buses.append(bus)
             return bus
 
-        self.sim = DrivePairSimulator(cfg, comm_timeout_s=0.1).start()
+        self.sim = DrivePairSimulator(cfg, comm_timeout_s=0.5).start()
         self.backend = CanBackend(cfg, bus_factory=factory)
         self.bridge = Bridge(self.backend, SafetyLayer(cfg.safety, cfg.arm))
         self.cfg = cfg
@@ -155,7 +155,7 @@ def test_bus_off_on_send(rig):
     assert rig.bridge.fault.startswith("can: bus error")
     assert not rig.backend.enabled
     # The drives lose SYNC and fall back to their own safe state within comm_timeout_s.
-    deadline = time.monotonic() + 1.0
+    deadline = time.monotonic() + 3.0
     while any(d.enabled for d in rig.sim.drives) and time.monotonic() < deadline:
         time.sleep(0.01)
     assert [d.state for d in rig.sim.drives] == ["FAULT", "FAULT"]

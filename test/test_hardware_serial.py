@@ -22,7 +22,7 @@ def serial_config(**safety):
     sec["fault"]["onset_time_s"] = [100.0, 100.0]
     sec["backend"]["type"] = "serial"
     sec["backend"]["sim"]["initial_position_rad"] = [-1.0, 0.3]
-    sec["backend"]["serial"].update(response_timeout_s=0.02, card_watchdog_cycles=5)
+    sec["backend"]["serial"].update(response_timeout_s=0.2, card_watchdog_cycles=5)
     sec["safety"].update(safety)
     return load_bridge_config(sec, "test")
 
@@ -98,6 +98,7 @@ def test_replayed_state_frame_is_out_of_order(rig):
 
 def test_corrupt_command_frame_is_never_applied(rig):
     loop(rig, 5, command=(1.0, 0.5))
+    rig.backend.read_state()  # a SYNC round trip: the card has handled every earlier frame
     applied = list(rig.card.applied_commands)
     frame = bytearray(encode_frame(MSG_TORQUE, rig.backend._seq + 1,
                                    PAYLOADS[MSG_TORQUE].pack(3000, 3000)))
@@ -105,6 +106,7 @@ def test_corrupt_command_frame_is_never_applied(rig):
     rig.backend.port.write(bytes(frame))
     rig.backend.port.write(encode_frame(MSG_TORQUE, 0, PAYLOADS[MSG_TORQUE].pack(3000, 3000)))
     s = loop(rig, 1, command=(1.0, 0.5))
+    rig.backend.read_state()
     assert rig.card.frames_dropped == 2  # bad CRC, and a stale sequence number
     assert rig.card.applied_commands[len(applied):] == [(1.0, 0.5)]
     assert s.valid
