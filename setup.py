@@ -39,7 +39,8 @@ setup(
         "cobs",
     ],
     extras_require={
-        "test": ["pytest", "pin", "ruff"],
+        "test": ["pytest", "pin", "ruff", "dask[distributed]"],
+        "campaign": ["dask[distributed]"],
         "ros": [
             "ros-jazzy-rclpy",
             "ros-jazzy-common-interfaces",
