@@ -31,6 +31,7 @@ SIM_BRIDGE = {
     "backend.sim.initial_position_rad": [0.3, 0.3],
     "backend.sim.initial_velocity_rad_s": [0.0, 0.0],
     "safety.torque_limit_nm": [80.0, 20.0],
+    "safety.command_timeout_s": 1.0,
 }
 
 

@@ -143,7 +143,7 @@ def _bridge(overrides: dict | None = None) -> Bridge:
 
 
 def test_lockstep_sequencer_steps_per_command_resends_and_trips() -> None:
-    seq = LockstepSequencer(_bridge(), timeout_s=0.05)
+    seq = LockstepSequencer(_bridge(), timeout_s=0.01)
     first = seq.start(now_s=0.0)
     assert first.t == 0.0
     nxt = seq.on_command(0.001, (1.0, 0.5))

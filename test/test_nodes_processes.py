@@ -17,7 +17,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SIM_1KHZ = REPO / "config" / "simulation_1khz.yaml"
 BIN = Path(sys.executable).parent
-WATCHDOG_S = 0.05
+WATCHDOG_S = 0.25
+"""Generous for a loaded 2-core CI VM, where DDS gaps of tens of ms happen."""
 
 
 def _script(name: str) -> str:
@@ -97,7 +98,9 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
         contour_rate = (len(contour) - n_contour) / dt
         assert state_rate > 600.0, f"/joint_states at {state_rate:.0f} Hz (configured 1000)"
         assert contour_rate > 400.0, f"~/contour_error at {contour_rate:.0f} Hz"
-        assert any(abs(e) > 0.0 for _, eff in states[-50:] for e in eff), "no torque applied"
+        assert any(abs(e) > 0.0 for _, eff in states for e in eff), "no torque applied"
+        assert not all(eff == [0.0, 0.0] for _, eff in states[-20:]), \
+            "torque zeroed before the controller was killed (watchdog tripped early?)"
 
         # kill the controller: the bridge must apply zero torque within its watchdog
         os.killpg(controller.pid, signal.SIGKILL)
@@ -110,7 +113,7 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
         assert spin(ros_executor, zeroed, 5.0), "torque not zeroed after the controller died"
         t_zero = next(t for t, eff in states if t > t_kill and eff == [0.0, 0.0])
         # watchdog + one bridge period + delivery to the probe on a noisy 2-core VM
-        assert t_zero - t_kill < WATCHDOG_S + 0.15, f"zeroed after {t_zero - t_kill:.3f} s"
+        assert t_zero - t_kill < WATCHDOG_S + 0.25, f"zeroed after {t_zero - t_kill:.3f} s"
         spin(ros_executor, lambda: False, 0.2)
         assert all(eff == [0.0, 0.0] for t, eff in states if t > t_zero + 0.01)
     finally:

@@ -5,7 +5,7 @@ Wraps the bridge helper's :class:`hardware_bridge.bridge.Bridge` (backend + safe
 Lockstep (``backend.mode: lockstep``): the state of step k is published, then the plant
 waits. The first command that arrives is taken as the answer for step k: it goes through
 the safety layer (time base: the sample time), is applied, and the plant advances one
-period to step k + 1. If no command comes within ``resend_s`` (wall time) the same state is
+period to step k + 1. If no command comes within ``resend_s`` (half the timeout, wall time) the same state is
 offered again (a lost best-effort sample must not stall the run; the controller answers a
 repeated stamp with its previous command, without stepping again). If none comes within
 ``safety.command_timeout_s`` the watchdog trips: zero torque, the backend is disabled, and
@@ -27,8 +27,10 @@ from dataclasses import dataclass
 from hardware_bridge.backends.base import JointSample
 from hardware_bridge.bridge import Bridge
 
-RESEND_FRACTION = 0.1
-"""Resend a lockstep state after this fraction of the command timeout."""
+RESEND_FRACTION = 0.5
+"""Resend a lockstep state after this fraction of the command timeout: long enough that a
+resend means a lost sample, not a slow reply (a slow reply to a resent state would be
+taken as the next step's command, since Float64MultiArray carries no step number)."""
 
 
 @dataclass(slots=True)
