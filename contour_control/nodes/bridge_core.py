@@ -6,8 +6,9 @@ Lockstep (``backend.mode: lockstep``): the state of step k is published, then th
 waits. The first command that arrives is taken as the answer for step k: it goes through
 the safety layer (time base: the sample time), is applied, and the plant advances one
 period to step k + 1. If no command comes within ``resend_s`` (half the timeout, wall
-time) the same state is offered again (a lost best-effort sample must not stall the run; the controller answers a
-repeated stamp with its previous command, without stepping again). If none comes within
+time) the same state is offered again (a lost best-effort sample must not stall the
+run; the controller answers a repeated stamp with its previous command, without stepping
+again). If none comes within
 ``safety.command_timeout_s`` the watchdog trips: zero torque, the backend is disabled, and
 from then on the plant advances once per period on the wall clock so states keep flowing.
 
