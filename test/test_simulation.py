@@ -19,7 +19,7 @@ from support import (
 
 from contour_control.control import ControllerConfig, PIDGains, make_controller
 from contour_control.metrics import compute_metrics
-from contour_control.model import ActuatorFault, Plant
+from contour_control.model import ActuatorFault, Plant, forward_kinematics
 from contour_control.params import SimulationConfig
 from contour_control.simulation import (
     SimulationResult,
@@ -237,7 +237,20 @@ def test_log_period_and_length(mode: str) -> None:
     ref = LINE.sample(float(result.t[20]))
     assert result.xy_ref[20] == pytest.approx((ref.x, ref.y))
     assert result.q_ref[20] == pytest.approx((ref.q1, ref.q2))
+    assert result.xy[20] == pytest.approx(forward_kinematics(ARM, *result.q[20]), abs=1e-15)
     assert np.all(np.isnan(result.adaptive_estimate))  # PID has no adaptive estimate
+
+
+@pytest.mark.parametrize("mode", ["sampled", "continuous"])
+def test_logged_torque_is_the_saturated_torque(mode: str) -> None:
+    # 0.1 rad off the reference the soft PID asks for 20 N m and 5 N m; the actuator gives 3 and 1
+    plant = Plant(uncertainty_scale=0.0, fault=None, torque_limit_nm=(3.0, 1.0))
+    config = sim_config(mode, 0.05, 1e-4, (R0.q1 + 0.1, R0.q2 + 0.1), START_DQ)
+    controller = make_controller(replace(paper_config("pid"), pid=SOFT_PID), ARM)
+    result = simulate(plant, controller, LINE, config)
+    assert result.stable, result.message
+    assert result.torque[0] == pytest.approx((-3.0, -1.0))
+    assert np.all(np.abs(result.torque) <= np.array([3.0, 1.0]))
 
 
 def test_control_period_must_be_a_multiple_of_the_integration_step() -> None:
@@ -301,9 +314,12 @@ def test_steady_metrics_use_samples_from_the_cut_on() -> None:
     # the whole-run figure includes the transient: sqrt(0.4 x 0.1^2 + 0.6 x 0.001^2)
     expected = math.sqrt((400 * 0.1**2 + 601 * 0.001**2) / 1001)
     assert m.rms_joint_error_rad[0] == pytest.approx(expected, rel=1e-12)
-    # a cut just after 0.4 s drops the sample at t = 0.4 s only: still the steady value
-    later = compute_metrics(synthetic_result(t, e, eps, np.zeros((len(t), 2))), 0.4001)
-    assert later.steady_rms_contour_error_m == pytest.approx(0.002, rel=1e-12)
+    # with a ramp, the figure depends on exactly which samples are in: t >= cut, nothing else
+    ramp = compute_metrics(synthetic_result(t, e, t.copy(), np.zeros((len(t), 2))), 0.4)
+    assert ramp.steady_rms_contour_error_m == pytest.approx(
+        math.sqrt(sum((k * 1e-3) ** 2 for k in range(400, 1001)) / 601), rel=1e-12
+    )
+    assert ramp.steady_max_contour_error_m == pytest.approx(1.0)
 
 
 def test_unstable_result_has_nan_metrics() -> None:
