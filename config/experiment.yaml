@@ -84,6 +84,52 @@ bridge_node:
       onset_time_s: [1.5, 1.5]
       evolution_rate_per_s: [10.0, 10.0]   # not given in the paper (docs/model.md)
       magnitude_scale: [0.0, 0.0]          # no injected fault on the rig (Section 5.2)
+    # The rig: CANopen CiA 402 drives (docs/hardware.md). rig.launch.py bridge:=can|serial|sim
+    # replaces backend.type; every value below is the loader's default, written out so the
+    # rig's own values replace them here (set node ids, bit rate and drive units to the rig).
+    backend:
+      type: can                    # can | serial | sim (the simulated stand-in below)
+      mode: free_run               # the rig runs on the wall clock (lockstep: sim backend only)
+      # 1 kHz SYNC: the paper's rig sampled at 10 kHz, more than a Python CAN master sustains
+      # (docs/hardware.md, round-trip figures); the gains are the 10 kHz set (docs/model.md).
+      rate_hz: 1000.0
+      drive:                       # transmission and drive units: MEASURE/SET for the rig
+        gear_ratio: [1.0, 1.0]                  # motor rev per joint rev
+        encoder_counts_per_rev: [10000, 10000]  # 2500 lines x 4 (quadrature), at the motor
+        rated_torque_nm: [10.0, 10.0]           # motor rated torque = 1000 per-mille (0x6076)
+        # drive torque limit (0x6072): 3000 per-mille of 10 N m = 30 N m at the joint, below
+        # the 80 N m of joint 1 in safety.torque_limit_nm until the rig's drives are entered
+        max_torque_permille: [3000, 3000]
+        velocity_units_per_rev_s: [10000.0, 10000.0]  # drive velocity units per motor rev/s
+        polarity: [1, 1]                        # +1 / -1: joint direction against the motor
+        position_offset_rad: [0.0, 0.0]         # joint angle at motor count 0
+      can:
+        interface: socketcan                    # python-can interface (tests: virtual)
+        channels: [can0, can0]                  # per joint: both drives on can0
+        bitrate: 1000000                        # must match the drives and `ip link` (1 Mbit/s)
+        node_ids: [1, 2]                        # CANopen node ids of joint 1, joint 2
+        op_mode: cst                            # cyclic synchronous torque (10) | pt (4)
+        configure_pdos: true                    # map the PDOs by SDO at start
+        response_timeout_s: 0.01                # wait for the TPDOs after each SYNC
+        missed_feedback_limit: 3                # SYNC periods without feedback -> fault
+        enable_max_cycles: 200                  # CiA 402 state machine steps to enable
+        sdo_timeout_s: 0.5
+      serial:                                   # bridge:=serial (motion card)
+        port: /dev/ttyACM0                      # any pyserial URL
+        baudrate: 1000000                       # >= 1 Mbaud for 1 kHz (docs/hardware.md)
+        response_timeout_s: 0.01
+        missed_feedback_limit: 3
+        card_watchdog_cycles: 20                # the card zeroes torque after 20 SYNCs
+        enable_timeout_s: 0.5
+      sim:                                      # bridge:=sim: the rig's simulated stand-in
+        substeps: 10                            # RK4 sub-steps of 1e-4 s = integration_step_s
+        initial_position_rad: [0.3, 0.3]        # = contour_sim.simulation.initial_q_rad
+        initial_velocity_rad_s: [0.0, 0.0]
+    safety:
+      command_timeout_s: 0.05      # wall-clock watchdog: 50 periods without a command
+      torque_limit_nm: [80.0, 20.0]  # = plant.torque_limit_nm
+      position_min_rad: [-3.15, -3.15]
+      position_max_rad: [3.15, 3.15]
 
 contour_sim:
   ros__parameters:

@@ -81,6 +81,19 @@ bridge_node:
       onset_time_s: [1.5, 1.5]
       evolution_rate_per_s: [10.0, 10.0]   # not given in the paper (docs/model.md)
       magnitude_scale: [1.0, 0.0]          # phi_f acts on joint 1 only (Section 5.1)
+    backend:                       # the simulated rig of the contour_sim section below
+      type: sim
+      mode: lockstep               # one plant step per command, /clock = sample time
+      rate_hz: 1000.0              # = 1 / contour_sim.simulation.control_period_s
+      sim:
+        substeps: 10               # RK4 sub-steps of 1e-4 s = integration_step_s
+        initial_position_rad: [0.3, 0.3]   # = contour_sim.simulation.initial_q_rad
+        initial_velocity_rad_s: [0.0, 0.0]
+    safety:
+      torque_limit_nm: [80.0, 20.0]  # = plant.torque_limit_nm: the safety layer never clamps first
+      # In lockstep the watchdog is a wall-time bound on a stalled controller (sim time stops
+      # while it waits): long enough for a loaded machine; a state is re-offered after half.
+      command_timeout_s: 1.0
 
 contour_sim:
   ros__parameters:

@@ -3,22 +3,20 @@
     ros2 launch contour_control rig.launch.py bridge:=can|serial|sim \
         [controller:=ccc_antsmc] [params_file:=<yaml>]
 
-The bridge runs free at ``backend.rate_hz`` on the wall clock; ``bridge:=`` picks the
-backend, whose settings (``backend.can.*``, ``backend.serial.*``) come from the parameter
-file (default config/experiment.yaml). The bridge is configured and activated by lifecycle
-events; ``ros2 lifecycle set /bridge_node deactivate`` zeroes the torque and disables the
-drives at any time.
+``bridge:=`` picks the backend; its settings (``backend.can.*``, ``backend.serial.*``,
+``backend.sim.*``), the mode (config/experiment.yaml: ``free_run`` on the wall clock at
+``backend.rate_hz``) and the safety limits come from the parameter file (default
+config/experiment.yaml). The bridge is configured and activated by lifecycle events;
+``ros2 lifecycle set /bridge_node deactivate`` zeroes the torque and disables the drives at
+any time.
 """
 
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
-from launch.events import matches_action
+from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import LifecycleNode, Node
-from launch_ros.event_handlers import OnStateTransition
-from launch_ros.events.lifecycle import ChangeState
 from launch_ros.substitutions import FindPackageShare
-from lifecycle_msgs.msg import Transition
 
+from contour_control.launch_helpers import configure_then_activate
 from launch import LaunchDescription
 
 PACKAGE = "contour_control"
@@ -37,18 +35,8 @@ def generate_launch_description() -> LaunchDescription:
         output="screen")
     bridge = LifecycleNode(
         package=PACKAGE, executable="bridge_node", name="bridge_node", namespace="",
-        parameters=[params_file, {"backend.type": LaunchConfiguration("bridge"),
-                                  "backend.mode": "free_run"}],
+        parameters=[params_file, {"backend.type": LaunchConfiguration("bridge")}],
         output="screen")
-
-    configure = EmitEvent(event=ChangeState(
-        lifecycle_node_matcher=matches_action(bridge),
-        transition_id=Transition.TRANSITION_CONFIGURE))
-    activate_when_inactive = RegisterEventHandler(OnStateTransition(
-        target_lifecycle_node=bridge, goal_state="inactive",
-        entities=[EmitEvent(event=ChangeState(
-            lifecycle_node_matcher=matches_action(bridge),
-            transition_id=Transition.TRANSITION_ACTIVATE))]))
 
     return LaunchDescription([
         DeclareLaunchArgument("bridge", default_value="sim",
@@ -61,6 +49,5 @@ def generate_launch_description() -> LaunchDescription:
         planner,
         controller,
         bridge,
-        activate_when_inactive,
-        configure,
+        *configure_then_activate(bridge),
     ])

@@ -84,18 +84,6 @@ def ros_subprocess_env() -> dict[str, str]:
 # ---------------------------------------------------------------- node test helpers
 SIM_1KHZ = REPO / "config" / "simulation_1khz.yaml"
 
-LOCKSTEP_BRIDGE = {
-    "backend.type": "sim",
-    "backend.mode": "lockstep",
-    "backend.rate_hz": 1000.0,
-    "backend.sim.substeps": 10,
-    "backend.sim.initial_position_rad": [0.3, 0.3],
-    "backend.sim.initial_velocity_rad_s": [0.0, 0.0],
-    "safety.torque_limit_nm": [80.0, 20.0],
-    "safety.command_timeout_s": 1.0,
-}
-"""What simulation_1khz.yaml's contour_sim section implies for the simulated bridge."""
-
 
 def overrides(values: dict[str, Any]) -> list[Any]:
     """rclpy Parameters for ``values`` (name -> value)."""
@@ -123,10 +111,10 @@ def spin_until(executor: Any, done: Callable[[], bool], timeout_s: float) -> boo
 
 @pytest.fixture
 def ros_helpers() -> Any:
-    """The node-test helpers (``node_kwargs``, ``spin_until``, ``LOCKSTEP_BRIDGE``, ...)."""
+    """The node-test helpers (``node_kwargs``, ``spin_until``, ``SIM_1KHZ``, ...)."""
     import types
 
     return types.SimpleNamespace(
         node_kwargs=node_kwargs, spin_until=spin_until, overrides=overrides,
-        LOCKSTEP_BRIDGE=LOCKSTEP_BRIDGE, SIM_1KHZ=SIM_1KHZ, REPO=REPO,
+        SIM_1KHZ=SIM_1KHZ, REPO=REPO,
     )

@@ -1,8 +1,10 @@
 """Static checks of launch/*.launch.py (launch and launch_ros are not installable here).
 
 Parsed with ast: every node is one of this package's console scripts, every parameter file
-they name exists, every inline parameter is declared by the node it is given to, and only
-the launch API modules are imported.
+they name exists, every inline parameter is declared by the node it is given to and does not
+merely repeat the parameter file, the bridge is brought up by the lifecycle helper, and only
+the launch API modules (and that helper, contour_control/launch_helpers.py, itself checked
+here) are imported.
 """
 
 from __future__ import annotations
@@ -14,11 +16,13 @@ import pytest
 import yaml
 from test_package_static import console_scripts
 
-from contour_control.nodes.parameters import NODE_SCHEMAS
+from contour_control.nodes.parameters import NODE_SCHEMAS, flatten
 
 REPO = Path(__file__).resolve().parents[1]
 LAUNCH_FILES = sorted((REPO / "launch").glob("*.launch.py"))
 ALLOWED_IMPORTS = {"launch", "launch_ros", "lifecycle_msgs"}
+HELPER_MODULE = "contour_control.launch_helpers"
+HELPER = REPO / "contour_control" / "launch_helpers.py"
 NODE_ACTIONS = {"Node", "LifecycleNode"}
 
 
@@ -56,17 +60,56 @@ def test_there_are_the_two_launch_files() -> None:
     assert {p.name for p in LAUNCH_FILES} == {"sim.launch.py", "rig.launch.py"}
 
 
-@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
-def test_launch_file_structure(path: Path) -> None:
-    tree = _tree(path)
-    functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
-    assert "generate_launch_description" in functions
+def _check_imports(tree: ast.Module, allowed_modules: set[str]) -> list[ast.ImportFrom]:
+    """Assert every import is of the launch API or in ``allowed_modules``; returns the
+    ``from <allowed module> import ...`` statements."""
+    ours = []
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
-            assert node.module.split(".")[0] in ALLOWED_IMPORTS, node.module
+            if node.module in allowed_modules:
+                ours.append(node)
+            else:
+                assert node.module.split(".")[0] in ALLOWED_IMPORTS, node.module
         elif isinstance(node, ast.Import):
             for alias in node.names:
                 assert alias.name.split(".")[0] in ALLOWED_IMPORTS, alias.name
+    return ours
+
+
+def _functions(tree: ast.Module) -> dict[str, ast.FunctionDef]:
+    return {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_launch_file_structure(path: Path) -> None:
+    tree = _tree(path)
+    assert "generate_launch_description" in _functions(tree)
+    helpers = _functions(_tree(HELPER))
+    for node in _check_imports(tree, {HELPER_MODULE}):
+        for alias in node.names:
+            assert alias.name in helpers, f"{path.name}: {HELPER_MODULE} has no {alias.name}"
+
+
+def test_launch_helper_module_uses_only_the_launch_api() -> None:
+    tree = _tree(HELPER)
+    assert _check_imports(tree, {"__future__"}) == [
+        n for n in tree.body if isinstance(n, ast.ImportFrom) and n.module == "__future__"]
+    assert "configure_then_activate" in _functions(tree)
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_the_lifecycle_bridge_is_configured_and_activated(path: Path) -> None:
+    tree = _tree(path)
+    lifecycle = [n for n in _node_actions(tree) if n.func.id == "LifecycleNode"]
+    assert len(lifecycle) == 1
+    assigned = {t.id for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                and n.value is lifecycle[0] for t in n.targets if isinstance(t, ast.Name)}
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+             and getattr(n.func, "id", None) == "configure_then_activate"]
+    assert len(calls) == 1 and isinstance(calls[0].args[0], ast.Name)
+    assert calls[0].args[0].id in assigned, "the helper is not given the lifecycle node"
+    starred = [n for n in ast.walk(tree) if isinstance(n, ast.Starred) and n.value is calls[0]]
+    assert starred, "the helper's actions are not unpacked into the LaunchDescription"
 
 
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
@@ -117,3 +160,28 @@ def test_inline_parameters_are_declared_by_their_node(path: Path) -> None:
                 continue  # the params_file substitution
             for key in keys:
                 assert key in declared, f"{path.name}: {name} does not declare {key!r}"
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_inline_parameters_do_not_repeat_the_parameter_file(path: Path) -> None:
+    """An inline value equal to the file's is a second copy that drifts: keep it in the file."""
+    tree = _tree(path)
+    constants = _constants(tree)
+    data = yaml.safe_load((REPO / "config" / str(constants["CONFIG"])).read_text())
+    shared = flatten(data.get("/**", {}).get("ros__parameters", {}))
+    for call in _node_actions(tree):
+        kw = {k.arg: k.value for k in call.keywords}
+        name = _value(kw["name"], constants)
+        in_file = {**shared, **flatten(data[name]["ros__parameters"])}
+        for item in kw["parameters"].elts:
+            if isinstance(item, ast.Name) and isinstance(constants.get(item.id), dict):
+                pairs = list(constants[item.id].items())
+            elif isinstance(item, ast.Dict):
+                pairs = [(ast.literal_eval(k), _value(v, constants))
+                         for k, v in zip(item.keys, item.values)]
+            else:
+                continue
+            for key, value in pairs:
+                if value is not None and key in in_file:
+                    assert value != in_file[key], (
+                        f"{path.name}: {name}.{key} = {value!r} repeats {constants['CONFIG']}")

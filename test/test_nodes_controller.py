@@ -121,8 +121,7 @@ def test_bridge_lifecycle_transitions(rclpy_context: Any, ros_executor: Any, pro
     from hardware_bridge.bridge_node import BridgeNode
 
     spin = ros_helpers.spin_until
-    free_run = dict(ros_helpers.LOCKSTEP_BRIDGE, **{"backend.mode": "free_run",
-                                                    "backend.rate_hz": 200.0})
+    free_run = {"backend.mode": "free_run", "backend.rate_hz": 200.0}
     bridge = BridgeNode(**ros_helpers.node_kwargs(rclpy_context, **free_run))
     ros_executor.add_node(bridge)
 
@@ -168,7 +167,7 @@ def test_bridge_configure_fails_cleanly_on_bad_parameters(
 
     from hardware_bridge.bridge_node import BridgeNode
 
-    bad = dict(ros_helpers.LOCKSTEP_BRIDGE, **{"backend.type": "warp_drive"})
+    bad = {"backend.type": "warp_drive"}
     bridge = BridgeNode(**ros_helpers.node_kwargs(rclpy_context, **bad))
     ros_executor.add_node(bridge)
     assert bridge.trigger_configure() == TransitionCallbackReturn.FAILURE

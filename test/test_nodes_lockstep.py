@@ -30,7 +30,6 @@ def contour_sim_run() -> Any:
 def test_lockstep_reproduces_contour_sim(ros_executor: Any, rclpy_context: Any,
                                          contour_sim_run: Any, ros_helpers: Any) -> None:
     node_kwargs, spin_until = ros_helpers.node_kwargs, ros_helpers.spin_until
-    lockstep_bridge = ros_helpers.LOCKSTEP_BRIDGE
     from lifecycle_msgs.msg import State
     from rclpy.lifecycle import TransitionCallbackReturn
     from sensor_msgs.msg import JointState
@@ -43,7 +42,7 @@ def test_lockstep_reproduces_contour_sim(ros_executor: Any, rclpy_context: Any,
 
     planner = PlannerNode(**node_kwargs(rclpy_context))
     controller = ControllerNode(**node_kwargs(rclpy_context, use_sim_time=True))
-    bridge = BridgeNode(**node_kwargs(rclpy_context, **lockstep_bridge))
+    bridge = BridgeNode(**node_kwargs(rclpy_context))  # sim, lockstep: the file's section
     for node in (planner, controller, bridge):
         ros_executor.add_node(node)
 
