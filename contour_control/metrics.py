@@ -49,13 +49,14 @@ def compute_metrics(result: SimulationResult, transient_cut_s: float = 0.5) -> M
     duration = result.t[-1] - result.t[0]
     variation = float(np.sum(np.abs(np.diff(result.torque, axis=0))) / duration)
     peak = np.max(np.abs(result.torque), axis=0)
+    steady_max = float(np.max(np.abs(eps[steady]))) if steady.any() else float("nan")
     return Metrics(
         rms_joint_error_rad=(float(rj[0]), float(rj[1])),
         rms_contour_error_m=float(_rms(eps)),
         steady_rms_joint_error_rad=(float(sj[0]), float(sj[1])),
         steady_rms_contour_error_m=float(_rms(eps[steady])),
         max_contour_error_m=float(np.max(np.abs(eps))),
-        steady_max_contour_error_m=float(np.max(np.abs(eps[steady]))) if steady.any() else 0.0,
+        steady_max_contour_error_m=steady_max,
         peak_torque_nm=(float(peak[0]), float(peak[1])),
         torque_variation=variation,
         stable=True,

@@ -372,6 +372,14 @@ def load_simulation(section: Section) -> tuple[SimulationConfig, MetricsConfig]:
             "integration_step_s",
             f"must divide control_period_s ({cfg.control_period_s}) into a whole number of steps",
         )
+    step = cfg.control_period_s if cfg.mode == "sampled" else cfg.integration_step_s
+    ratio = cfg.log_period_s / step
+    if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+        step_key = "control_period_s" if cfg.mode == "sampled" else "integration_step_s"
+        raise sim.error(
+            "log_period_s",
+            f"must be a whole multiple of {step_key} ({step}) in {cfg.mode} mode",
+        )
     sim.check_unknown()
     met = section.sub("metrics")
     metrics = MetricsConfig(transient_cut_s=met.real("transient_cut_s", minimum=0.0))

@@ -167,7 +167,7 @@ def _simulate_sampled(
     h = config.integration_step_s
     n_sub = _steps(tc, h, "control_period_s")
     n_ctrl = round(config.duration_s / tc)
-    log_every = max(1, round(config.log_period_s / tc))
+    log_every = _steps(config.log_period_s, tc, "log_period_s")
     if grid is None:
         grid = reference_grid(trajectory, tc, n_ctrl + 1)
     log = _Log(n_ctrl // log_every + 1)

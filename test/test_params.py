@@ -94,6 +94,8 @@ def test_gain_scale_multiplies_every_torque_producing_gain(tmp_path: Path) -> No
         ("bridge_node", "plant.torque_saturation", "yes", "plant.torque_saturation", "true or"),
         ("contour_sim", "simulation.integration_step_s", 3e-4, "simulation.integration_step_s",
          "whole number"),
+        ("contour_sim", "simulation.log_period_s", 1.234e-3, "simulation.log_period_s",
+         "whole multiple"),
         ("contour_sim", "simulation.mode", "analog", "simulation.mode", "one of"),
         ("/**", "arm.masses_kg", [1.0, 0.0], "arm.masses_kg[1]", "> 0"),
         ("/**", "arm.joint_names", ["joint1"], "arm.joint_names", "2 non-empty names"),

@@ -241,6 +241,17 @@ def test_log_period_and_length(mode: str) -> None:
     assert np.all(np.isnan(result.adaptive_estimate))  # PID has no adaptive estimate
 
 
+@pytest.mark.parametrize(("mode", "log_period_s"), [("sampled", 1.5e-3), ("continuous", 1.5e-4)])
+def test_log_period_off_the_step_grid_is_refused_in_both_modes(
+    mode: str, log_period_s: float
+) -> None:
+    # sampled: 1.5 control periods of 1 ms; continuous: 1.5 integration steps of 0.1 ms
+    config = line_config(mode, 0.3, 1e-4, log_period_s=log_period_s)
+    controller = make_controller(replace(paper_config("pid"), pid=SOFT_PID), ARM)
+    with pytest.raises(ValueError, match="log_period_s"):
+        simulate(NOMINAL, controller, LINE, config)
+
+
 @pytest.mark.parametrize("mode", ["sampled", "continuous"])
 def test_logged_torque_is_the_saturated_torque(mode: str) -> None:
     # 0.1 rad off the reference the soft PID asks for 20 N m and 5 N m; the actuator gives 3 and 1
@@ -320,6 +331,17 @@ def test_steady_metrics_use_samples_from_the_cut_on() -> None:
         math.sqrt(sum((k * 1e-3) ** 2 for k in range(400, 1001)) / 601), rel=1e-12
     )
     assert ramp.steady_max_contour_error_m == pytest.approx(1.0)
+
+
+def test_steady_metrics_are_nan_when_no_sample_lies_after_the_cut() -> None:
+    t = np.arange(0, 101) * 1e-3
+    e = np.full((101, 2), 0.01)
+    m = compute_metrics(synthetic_result(t, e, np.full(101, 0.003), np.zeros((101, 2))), 0.5)
+    assert m.stable
+    assert m.max_contour_error_m == pytest.approx(0.003)
+    assert math.isnan(m.steady_rms_contour_error_m)
+    assert math.isnan(m.steady_max_contour_error_m)
+    assert all(math.isnan(v) for v in m.steady_rms_joint_error_rad)
 
 
 def test_unstable_result_has_nan_metrics() -> None:

@@ -205,7 +205,7 @@ class _Accumulators:
             self.smaxeps = np.maximum(self.smaxeps, aeps)
 
     def figures(self) -> dict[str, np.ndarray]:
-        """RMS = sqrt(mean(square)) as in ``metrics._rms``; steady RMS NaN without samples."""
+        """RMS = sqrt(mean(square)) as in ``metrics._rms``; steady figures NaN without samples."""
         with np.errstate(invalid="ignore", divide="ignore"):
             ns = np.where(self.ns > 0, self.ns, np.nan)
             return {
@@ -218,7 +218,7 @@ class _Accumulators:
                 ),
                 "steady_rms_contour_error_m": np.sqrt(self.sseps / ns),
                 "max_contour_error_m": self.maxeps,
-                "steady_max_contour_error_m": self.smaxeps,
+                "steady_max_contour_error_m": np.where(self.ns > 0, self.smaxeps, np.nan),
                 "peak_torque_nm": np.stack([self.peak1, self.peak2], axis=1),
                 "torque_variation": self.var / (self.t1 - self.t0),
             }
@@ -403,7 +403,7 @@ def _sampled(
     h = sim.integration_step_s
     n_sub = _steps(tc, h, "control_period_s")
     n_ctrl = round(sim.duration_s / tc)
-    log_every = max(1, round(sim.log_period_s / tc))
+    log_every = _steps(sim.log_period_s, tc, "log_period_s")
     cut = config.metrics.transient_cut_s
     out = _Outcome(scenarios, n_ctrl // log_every + 1, record)
     tick = _Ticker(progress, len(scenarios), n_ctrl + 1)
