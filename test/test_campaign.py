@@ -19,8 +19,10 @@ from contour_control.campaign import (
     run_campaign,
     simulate_batch,
 )
-from contour_control.campaign.cli import EXAMPLE_CAMPAIGN, main
+from contour_control.campaign.batch import BatchResult
+from contour_control.campaign.cli import EXAMPLE_CAMPAIGN, main, trajectories_for
 from contour_control.campaign.progress import ProgressBar
+from contour_control.campaign.report import paired_change
 from contour_control.control import CONTROLLER_TYPES, make_controller
 from contour_control.metrics import compute_metrics
 from contour_control.model.two_link import TwoLinkParams, inverse_kinematics
@@ -433,7 +435,7 @@ def test_cli_json_and_plots(
             "--campaign",
             str(camp),
             "--controller",
-            "pid,ccc_antsmc",
+            "pid,antsmc,ccc_antsmc",
             "--json",
             "--workers",
             "1",
@@ -446,14 +448,62 @@ def test_cli_json_and_plots(
     report = json.loads(capsys.readouterr().out)
     assert report["scenarios"] == 3 and report["seed"] == 11
     rows = {r["controller"]: r for r in report["results"]}
-    assert set(rows) == {"pid", "ccc_antsmc"}
+    assert set(rows) == {"pid", "antsmc", "ccc_antsmc"}
     row = rows["ccc_antsmc"]
     assert row["path"] == "raw" and row["fraction_unstable"] == 0.0
     eps = row["rms_contour_error_m"]
     assert 0.0 < eps["median"] <= eps["p95"] <= eps["worst"]
     assert len(row["rms_joint_error_rad"]) == 2
-    for name in ("campaign_distributions.png", "campaign_worst_raw.png"):
+    # the steady figures and the paired CCC change agree with the scalar core, run by run
+    scenarios = load_campaign(camp).sample(base, 3)
+    trajectory = trajectories_for(base, None)["raw"]
+    steady = {
+        c: np.array([single_run(base, scenarios, i, c, trajectory)[1].steady_rms_contour_error_m
+                     for i in range(3)])
+        for c in ("antsmc", "ccc_antsmc")
+    }
+    assert row["steady_rms_contour_error_m"]["worst"] == pytest.approx(
+        steady["ccc_antsmc"].max(), rel=REL_TOL)
+    (pair,) = report["ccc_paired"]
+    assert (pair["controller"], pair["against"], pair["path"]) == ("ccc_antsmc", "antsmc", "raw")
+    change = steady["ccc_antsmc"] / steady["antsmc"] - 1.0
+    figures = pair["steady_rms_contour_error_m"]
+    assert figures["scenarios"] == 3
+    assert figures["median_change"] == pytest.approx(np.median(change), rel=1e-6)
+    assert figures["share_better"] == pytest.approx(np.mean(change < 0))
+    for name in ("campaign_distributions.png", "campaign_worst_raw.png", "campaign_ccc_change.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def _batch(steady_rms: list[float], steady_max: list[float], status: list[int]) -> BatchResult:
+    n = len(status)
+    nan = np.full(n, np.nan)
+    return BatchResult(
+        index=np.arange(n), rms_joint_error_rad=np.zeros((n, 2)), rms_contour_error_m=nan,
+        steady_rms_joint_error_rad=np.zeros((n, 2)),
+        steady_rms_contour_error_m=np.array(steady_rms), max_contour_error_m=nan,
+        steady_max_contour_error_m=np.array(steady_max), peak_torque_nm=np.zeros((n, 2)),
+        torque_variation=nan, status=np.array(status), trip_time_s=nan,
+    )
+
+
+def test_paired_change_compares_scenario_by_scenario_where_both_completed() -> None:
+    ok, tripped = STATUS_NAMES.index("completed"), STATUS_NAMES.index("diverged")
+    base = _batch([1.0, 2.0, 4.0, 1.0, 3.0], [2.0, 2.0, 2.0, 2.0, 2.0], [ok, ok, ok, ok, tripped])
+    comp = _batch([0.5, 2.2, 3.0, 9.0, 0.1], [1.0, 3.0, 2.0, 1.0, 0.1], [ok, ok, ok, tripped, ok])
+    pair = paired_change(base, comp)
+    rms = pair["steady_rms_contour_error_m"]
+    # scenarios 0-2 only: changes -50 %, +10 %, -25 %
+    assert rms["scenarios"] == 3
+    assert rms["share_better"] == pytest.approx(2 / 3)
+    assert rms["median_change"] == pytest.approx(-0.25)
+    assert rms["p5_change"] < rms["median_change"] < rms["p95_change"]
+    peak = pair["steady_max_contour_error_m"]
+    assert peak["median_change"] == pytest.approx(0.0)
+    assert peak["share_better"] == pytest.approx(1 / 3)
+    nothing = paired_change(base, _batch([1.0] * 5, [1.0] * 5, [tripped] * 5))
+    assert nothing["steady_rms_contour_error_m"]["scenarios"] == 0
+    assert math.isnan(nothing["steady_rms_contour_error_m"]["share_better"])
 
 
 def test_cli_bad_campaign_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

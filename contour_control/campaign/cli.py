@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from contour_control.campaign.progress import ProgressBar
-from contour_control.campaign.report import format_table, summarise
+from contour_control.campaign.report import format_table, summarise, summarise_pairs
 from contour_control.campaign.runner import DaskUnavailableError, run_campaign
 from contour_control.campaign.spec import load_campaign
 from contour_control.control.factory import CONTROLLER_TYPES, PAPER_CONTROLLERS
@@ -180,6 +180,7 @@ def run_campaign_cli(args: argparse.Namespace) -> int:
         )
     wall = time.perf_counter() - start
     rows = summarise(campaign)
+    pairs = summarise_pairs(campaign)
     if args.json:
         print(
             json.dumps(
@@ -191,7 +192,9 @@ def run_campaign_cli(args: argparse.Namespace) -> int:
                         "scenarios": len(scenarios),
                         "mode": config.simulation.mode,
                         "wall_time_s": wall,
+                        "transient_cut_s": config.metrics.transient_cut_s,
                         "results": rows,
+                        "ccc_paired": pairs,
                     }
                 ),
                 indent=2,
@@ -202,12 +205,19 @@ def run_campaign_cli(args: argparse.Namespace) -> int:
             f"campaign: {len(scenarios)} scenarios (seed {seed}), "
             f"{config.simulation.mode} mode, {total} runs in {wall:.1f} s"
         )
-        print(format_table(rows))
+        print(format_table(rows, pairs, config.metrics.transient_cut_s))
     if args.plots:
-        from contour_control.campaign.plots import plot_distributions, plot_worst_runs
+        from contour_control.campaign.plots import (
+            plot_ccc_change,
+            plot_distributions,
+            plot_worst_runs,
+        )
 
         args.plots.mkdir(parents=True, exist_ok=True)
         written = [plot_distributions(campaign, args.plots), *plot_worst_runs(campaign, args.plots)]
+        change = plot_ccc_change(campaign, args.plots)
+        if change is not None:
+            written.append(change)
         for p in written:
             print(f"wrote {p}", file=sys.stderr)
     return 0

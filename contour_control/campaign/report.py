@@ -30,10 +30,53 @@ def distribution(values: np.ndarray) -> dict[str, float]:
     }
 
 
-def worst_index(result: BatchResult) -> int | None:
-    """The stable scenario (position in the set) with the largest RMS contour error."""
-    eps = np.where(result.stable, result.rms_contour_error_m, -np.inf)
-    return int(np.argmax(eps)) if result.stable.any() else None
+def worst_index(result: BatchResult, figure: str = "rms_contour_error_m") -> int | None:
+    """The stable scenario (position in the set) with the largest ``figure`` (a per-scenario
+    contour-error field of :class:`BatchResult`); None if no run completed."""
+    values = getattr(result, figure)
+    eps = np.where(result.stable & np.isfinite(values), values, -np.inf)
+    return int(np.argmax(eps)) if np.isfinite(eps).any() else None
+
+
+def relative_change(base: BatchResult, compensated: BatchResult, figure: str) -> np.ndarray:
+    """``compensated / base - 1`` of a per-scenario figure, over the scenarios where both runs
+    completed with a finite, nonzero base figure (both results hold one ScenarioSet)."""
+    b, c = getattr(base, figure), getattr(compensated, figure)
+    ok = base.stable & compensated.stable & np.isfinite(b) & np.isfinite(c) & (b > 0.0)
+    return c[ok] / b[ok] - 1.0
+
+
+def paired_change(base: BatchResult, compensated: BatchResult) -> dict[str, Any]:
+    """The CCC layer against its joint controller alone, scenario by scenario.
+
+    Both results hold the same scenarios (one :class:`ScenarioSet`), so each scenario is its
+    own control: the relative change ``compensated / base - 1`` of the steady RMS and steady
+    maximum contour error over the scenarios where both runs completed, its median and 5-95 %
+    range, and the share of those scenarios in which the compensated run is better.
+    """
+    out: dict[str, Any] = {}
+    for name in ("steady_rms_contour_error_m", "steady_max_contour_error_m"):
+        change = relative_change(base, compensated, name)
+        if change.size:
+            p5, med, p95 = np.percentile(change, (5.0, 50.0, 95.0))
+            out[name] = {"scenarios": int(change.size), "share_better": float((change < 0).mean()),
+                         "median_change": float(med), "p5_change": float(p5),
+                         "p95_change": float(p95)}
+        else:
+            out[name] = {"scenarios": 0, "share_better": math.nan, "median_change": math.nan,
+                         "p5_change": math.nan, "p95_change": math.nan}
+    return out
+
+
+def summarise_pairs(campaign: CampaignResult) -> list[dict[str, Any]]:
+    """:func:`paired_change` for every ``ccc_X`` run whose joint controller ``X`` also ran."""
+    rows = []
+    for (path, ctrl), r in campaign.results.items():
+        base = ctrl.removeprefix("ccc_")
+        if base != ctrl and (path, base) in campaign.results:
+            rows.append({"controller": ctrl, "against": base, "path": path,
+                         **paired_change(campaign.results[path, base], r)})
+    return rows
 
 
 def summarise(campaign: CampaignResult, max_unstable: int = 20) -> list[dict[str, Any]]:
@@ -56,6 +99,11 @@ def summarise(campaign: CampaignResult, max_unstable: int = 20) -> list[dict[str
                 ),
                 "rms_contour_error_m": distribution(r.rms_contour_error_m),
                 "rms_joint_error_rad": [distribution(r.rms_joint_error_rad[:, j]) for j in (0, 1)],
+                "steady_rms_contour_error_m": distribution(r.steady_rms_contour_error_m),
+                "steady_max_contour_error_m": distribution(r.steady_max_contour_error_m),
+                "steady_rms_joint_error_rad": [
+                    distribution(r.steady_rms_joint_error_rad[:, j]) for j in (0, 1)
+                ],
                 "worst_scenario": None if worst is None else campaign.scenarios.as_dict(worst),
                 "unstable_runs": [
                     {
@@ -70,8 +118,11 @@ def summarise(campaign: CampaignResult, max_unstable: int = 20) -> list[dict[str
     return rows
 
 
-def format_table(rows: list[dict[str, Any]]) -> str:
-    """The summary as a fixed-width text table (errors in mm and mrad)."""
+def format_table(
+    rows: list[dict[str, Any]], pairs: list[dict[str, Any]], transient_cut_s: float
+) -> str:
+    """The summary as fixed-width text tables: whole-run figures (mm, mrad), the figures after
+    the transient (um, mrad), and the paired CCC changes of :func:`summarise_pairs`."""
     head = (
         f"{'controller':<12}{'path':<11}{'runs':>6}  {'RMS contour error [mm]':^26}"
         f"{'RMS e1 [mrad]':^26}{'RMS e2 [mrad]':^26}{'unstable':>9}{'bound':>7}"
@@ -89,6 +140,34 @@ def format_table(rows: list[dict[str, Any]]) -> str:
             f"{100 * row['fraction_unstable']:8.1f}%{100 * row['fraction_bound_tripped']:6.1f}%"
             f"{100 * row['fraction_diverged']:8.1f}%"
         )
+    lines += ["", f"after the transient (t >= {transient_cut_s:g} s, metrics.transient_cut_s)",
+              f"{'controller':<12}{'path':<11}{'runs':>6}  {'steady RMS contour [um]':^26}"
+              f"{'steady max |contour| [um]':^26}{'steady RMS e1 [mrad]':^26}"
+              f"{'steady RMS e2 [mrad]':^26}",
+              f"{'':<29}" + f"{'median':>8}{'p95':>9}{'worst':>9}" * 4]
+    for row in rows:
+        cells = [row["steady_rms_contour_error_m"], row["steady_max_contour_error_m"]]
+        figs = "".join(
+            f"{1e6 * c['median']:8.1f}{1e6 * c['p95']:9.1f}{1e6 * c['worst']:9.1f}" for c in cells
+        ) + "".join(
+            f"{1e3 * c['median']:8.3f}{1e3 * c['p95']:9.3f}{1e3 * c['worst']:9.3f}"
+            for c in row["steady_rms_joint_error_rad"]
+        )
+        lines.append(f"{row['controller']:<12}{row['path']:<11}{row['scenarios']:>6}  {figs}")
+    if pairs:
+        lines += ["", "contour compensation, scenario by scenario (CCC run / joint controller "
+                  "alone - 1, where both completed)",
+                  f"{'controller':<12}{'against':<9}{'path':<11}{'runs':>6}"
+                  f"{'steady RMS contour':^34}{'steady max |contour|':^34}",
+                  f"{'':<38}" + f"{'better':>8}{'median':>9}{'p5':>8}{'p95':>9}" * 2]
+        for p in pairs:
+            figs = "".join(
+                f"{100 * c['share_better']:7.0f}%{100 * c['median_change']:+8.1f}%"
+                f"{100 * c['p5_change']:+7.1f}%{100 * c['p95_change']:+8.1f}%"
+                for c in (p["steady_rms_contour_error_m"], p["steady_max_contour_error_m"])
+            )
+            n = p["steady_rms_contour_error_m"]["scenarios"]
+            lines.append(f"{p['controller']:<12}{p['against']:<9}{p['path']:<11}{n:>6}{figs}")
     for row in rows:
         for u in row["unstable_runs"][:3]:
             lines.append(
