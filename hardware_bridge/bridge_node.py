@@ -20,7 +20,6 @@ import time
 from typing import Any
 
 import rclpy
-import rclpy.executors
 import rclpy.time
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
@@ -29,7 +28,8 @@ from std_msgs.msg import Float64MultiArray
 
 from contour_control.nodes import parameters as schema
 from contour_control.nodes import ros_common as rc
-from contour_control.nodes.bridge_core import FreeRunSequencer, LockstepSequencer
+from contour_control.nodes.bridge_core import FreeRunSequencer, LockstepSequencer, time_ns
+from contour_control.nodes.joint_input import answered_stamp_ns
 from contour_control.params import ConfigError
 from hardware_bridge.backends import make_backend
 from hardware_bridge.backends.base import BackendError, JointSample, shutdown
@@ -166,7 +166,8 @@ class BridgeNode(LifecycleNode):
     def _on_command(self, msg: Float64MultiArray) -> None:
         if not self._active or self.sequencer is None:
             return
-        sample = self.sequencer.on_command(self._now(), msg.data)
+        tag = answered_stamp_ns([d.label for d in msg.layout.dim])
+        sample = self.sequencer.on_command(self._now(), msg.data, tag)
         if sample is not None:
             self._publish(sample)
 
@@ -184,8 +185,7 @@ class BridgeNode(LifecycleNode):
         assert self.config is not None and self.state_pub is not None
         msg = self._state_msg
         if self.config.mode == "lockstep":
-            ns = round(sample.t * 1e9)
-            stamp = rclpy.time.Time(nanoseconds=ns).to_msg()
+            stamp = rclpy.time.Time(nanoseconds=time_ns(sample.t)).to_msg()
             if self.values["node.publish_clock"] and self.clock_pub is not None:
                 self.clock_pub.publish(Clock(clock=stamp))
         else:
@@ -235,31 +235,17 @@ def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     autostart = "--autostart" in argv
     argv = [a for a in argv if a != "--autostart"]
-    rclpy.init(args=argv)
-    node = None
-    code = 0
-    try:
-        node = BridgeNode()
-        if autostart:
-            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                code = 1
-            elif node.trigger_activate() != TransitionCallbackReturn.SUCCESS:
-                code = 1
-        if code == 0:
-            rclpy.spin(node)
-    except ConfigError as exc:
-        rclpy.logging.get_logger("bridge_node").fatal(f"invalid parameters: {exc}")
-        code = 1
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            if node.bridge is not None:
-                shutdown_safe(node.bridge)
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+
+    def start(node: BridgeNode) -> bool:
+        return not autostart or (
+            node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+            and node.trigger_activate() == TransitionCallbackReturn.SUCCESS)
+
+    def finish(node: BridgeNode) -> None:
+        if node.bridge is not None:
+            shutdown_safe(node.bridge)
+
+    return rc.run_node(BridgeNode, "bridge_node", argv, start, finish)
 
 
 if __name__ == "__main__":

@@ -173,3 +173,45 @@ def test_bridge_configure_fails_cleanly_on_bad_parameters(
     assert bridge.trigger_configure() == TransitionCallbackReturn.FAILURE
     assert bridge._state_machine.current_state[0] == State.PRIMARY_STATE_UNCONFIGURED
     assert "backend.type" in bridge.configure_error
+
+
+def test_controller_commands_reach_a_reliable_subscriber_tagged_with_the_state(
+        rclpy_context: Any, ros_executor: Any, probe: Any, ros_helpers: Any) -> None:
+    """ros2_control's forward command controller subscribes reliable: a best-effort command
+    publisher would never reach it. The first lockstep state is stamped exactly 0 and is a
+    sample time like any other (not 'unstamped'), also without use_sim_time; a repeated
+    stamp is answered again with the same tag but publishes no second monitoring sample."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64MultiArray
+
+    from contour_control.nodes.controller_node import ControllerNode
+    from contour_control.nodes.joint_input import answered_stamp_ns
+    from contour_control.nodes.planner_node import PlannerNode
+
+    spin = ros_helpers.spin_until
+    reliable: list[Any] = []
+    probe.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                              reliable.append, QoSProfile(depth=100,
+                                                          reliability=ReliabilityPolicy.RELIABLE))
+    contour: list[Any] = []
+    probe.create_subscription(Float64MultiArray, "/controller_node/contour_error",
+                              contour.append, 100)
+    controller = ControllerNode(**ros_helpers.node_kwargs(rclpy_context))
+    planner = PlannerNode(**ros_helpers.node_kwargs(rclpy_context))
+    ros_executor.add_node(controller)
+    ros_executor.add_node(planner)
+    assert spin(ros_executor, lambda: controller.core.reference is not None, 10.0)
+    _wait_matched(ros_executor, ros_helpers, probe.state_pub)
+    assert spin(ros_executor, lambda: controller.command_pub.get_subscription_count() >= 2, 5.0)
+
+    for i, t in enumerate((0.0, 0.001, 0.001)):
+        probe.send(["joint1", "joint2"], [0.3, 0.3], [0.0, 0.0], t)
+        assert spin(ros_executor, lambda i=i: len(reliable) >= i + 1, 5.0)
+    tags = [answered_stamp_ns([d.label for d in m.layout.dim]) for m in reliable]
+    assert tags == [0, 1_000_000, 1_000_000]
+    assert list(reliable[2].data) == list(reliable[1].data)
+    assert [len(m.data) for m in reliable] == [2, 2, 2]  # forward-command layout: 2 torques
+    assert controller.core.t_anchor == 0.0
+    assert controller.core.counters.steps == 2 and controller.core.counters.repeated_states == 1
+    spin(ros_executor, lambda: False, 0.2)
+    assert len(contour) == 2

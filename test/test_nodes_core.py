@@ -190,3 +190,56 @@ def test_nodes_helpers_do_not_import_rclpy() -> None:
         "assert 'rclpy' not in sys.modules\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def test_command_tags_name_the_answered_state() -> None:
+    from contour_control.nodes.joint_input import answered_stamp_ns, stamp_ns, stamp_tag
+
+    ns = stamp_ns(3, 250_000_000)
+    assert ns == 3_250_000_000
+    assert answered_stamp_ns(["joint1,joint2", stamp_tag(ns)]) == ns
+    assert answered_stamp_ns(["joint1,joint2"]) is None  # untagged (ros2_control style)
+    assert answered_stamp_ns(["joint1,joint2", "stamp_ns=soon"]) is None
+
+
+def test_lockstep_sequencer_matches_tagged_answers_to_their_step() -> None:
+    from contour_control.nodes.bridge_core import time_ns
+
+    seq = LockstepSequencer(_bridge(), timeout_s=1.0)
+    s0 = seq.start(now_s=0.0)
+    s1 = seq.on_command(0.001, (1.0, 0.5), time_ns(s0.t))  # the answer to step 0
+    assert s1 is not None and seq.counters.steps == 1
+    # a second answer to step 0 (to a resent state) arriving after the step: dropped
+    assert seq.on_command(0.002, (1.0, 0.5), time_ns(s0.t)) is None
+    assert seq.counters.stale_commands == 1 and seq.counters.steps == 1
+    assert seq.bridge.fault is None
+    s2 = seq.on_command(0.003, (0.0, 0.0), time_ns(s1.t))
+    assert s2 is not None and s2.t == pytest.approx(0.002)
+    assert seq.on_command(0.004, (0.0, 0.0)) is not None  # untagged: answers the current
+    assert seq.counters.steps == 3
+
+
+def test_control_core_reports_repeats_before_stepping(config, table) -> None:
+    _, decoded = table
+    core = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
+    core.set_reference(decoded)
+    assert not core.is_repeat(0.0)
+    core.step(0.0, (0.3, 0.3), (0.0, 0.0))
+    assert core.is_repeat(0.0) and not core.is_repeat(0.001)
+    core.set_reference(decoded)  # a new reference: nothing is a repeat
+    assert not core.is_repeat(0.0)
+
+
+def test_control_loop_applies_requested_gains_in_the_loop(config, table) -> None:
+    from dataclasses import replace
+
+    _, decoded = table
+    core = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
+    core.set_reference(decoded)
+    loop = ControlLoop(_bridge(), core, 0.001, decimation=1, clock=lambda: 0.0,
+                       sleep=lambda dt: None)
+    new = replace(config.controller, antsmc=replace(config.controller.antsmc, xi=1000.0))
+    loop.request_gains(new)
+    assert core.config is config.controller  # not applied outside the loop
+    loop.run(max_cycles=2)
+    assert core.config is new and core.counters.gain_updates == 1

@@ -1,5 +1,14 @@
 """The three nodes as separate processes talking over DDS on loopback (the console scripts
-of the installed package), and the bridge's watchdog when the controller process dies."""
+of the installed package), and the bridge's watchdog when the controller process dies.
+
+The bridge runs config/simulation_1khz.yaml's lockstep simulated rig, as sim.launch.py does:
+the plant advances one period per command, so the run does not depend on how fast DDS and
+the loaded machine deliver (a free-running 1 kHz loop over DDS on a starved 2-core VM gets
+a fraction of the states to the controller, the commands are held for several periods and
+the arm runs into its position limit, which says nothing about the nodes). Every state the
+probe sees must therefore equal contour-sim's sampled run at its stamp. After the kill, the
+watchdog trips and the bridge runs on the wall clock at the configured rate, zero torque.
+"""
 
 from __future__ import annotations
 
@@ -12,13 +21,18 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
+
+from contour_control.params import load_config
+from contour_control.runs import run_one
+from hardware_bridge.config import load_bridge_file
 
 REPO = Path(__file__).resolve().parents[1]
 SIM_1KHZ = REPO / "config" / "simulation_1khz.yaml"
 BIN = Path(sys.executable).parent
-WATCHDOG_S = 0.25
-"""Generous for a loaded 2-core CI VM, where DDS gaps of tens of ms happen."""
+LOCKSTEP_STEPS = 300
+"""Closed-loop steps to see over DDS before the controller is killed."""
 
 
 def _script(name: str) -> str:
@@ -58,48 +72,63 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
 
     from contour_control.nodes import ros_common as rc
 
+    bridge_cfg = load_bridge_file(SIM_1KHZ)
+    assert bridge_cfg.mode == "lockstep" and bridge_cfg.backend_type == "sim"
+    watchdog_s = bridge_cfg.safety.command_timeout_s
+    config = load_config(SIM_1KHZ)
+    reference = run_one(config, "raw", config.controller.type).result
+
     spin = ros_helpers.spin_until
     probe = rclpy.create_node("process_probe", context=rclpy_context)
     ros_executor.add_node(probe)
-    states: list[tuple[float, list[float]]] = []
+    # (wall time, stamp [ns], position, effort)
+    states: list[tuple[float, int, list[float], list[float]]] = []
     contour: list[float] = []
     best_effort = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
     probe.create_subscription(
         JointState, "/joint_states",
-        lambda m: states.append((time.monotonic(), list(m.effort))), best_effort)
+        lambda m: states.append((time.monotonic(),
+                                 m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
+                                 list(m.position), list(m.effort))), best_effort)
+    # keep last 1: the newest state as soon as the probe spins, whatever backlog the deep
+    # subscription above has; its arrival times measure the watchdog and the rate
+    latest: list[tuple[float, int, list[float]]] = []
+    probe.create_subscription(
+        JointState, "/joint_states",
+        lambda m: latest.append((time.monotonic(),
+                                 m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
+                                 list(m.effort))),
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     probe.create_subscription(Float64MultiArray, "/controller_node/contour_error",
-                              lambda m: contour.append(time.monotonic()), rc.MONITOR_QOS)
+                              lambda m: contour.append(m.data[0]), rc.MONITOR_QOS)
 
     procs: list[subprocess.Popen] = []
     try:
         procs.append(_start("planner_node", ros_subprocess_env))
-        controller = _start("controller_node", ros_subprocess_env)
+        controller = _start("controller_node", ros_subprocess_env, "-p", "use_sim_time:=true")
         procs.append(controller)
-        # the controller is up (it subscribes /joint_states) before the bridge activates
+        # the controller is up (it publishes commands) before the bridge activates
         assert spin(ros_executor, lambda: probe.count_publishers(
             "/effort_controller/commands") >= 1, 30.0), "controller_node did not start"
-        spin(ros_executor, lambda: False, 1.0)  # reference delivered (transient local)
-        procs.append(_start(
-            "bridge_node", ros_subprocess_env,
-            "-p", "backend.mode:=free_run", "-p", "backend.rate_hz:=1000.0",
-            "-p", "backend.sim.substeps:=10",
-            "-p", "backend.sim.initial_position_rad:=[0.3, 0.3]",
-            "-p", "safety.torque_limit_nm:=[80.0, 20.0]",
-            "-p", f"safety.command_timeout_s:={WATCHDOG_S}",
-            pre=("--autostart",)))
-        assert spin(ros_executor, lambda: len(contour) > 200, 30.0), "no contour error"
+        procs.append(_start("bridge_node", ros_subprocess_env, pre=("--autostart",)))
 
-        # rates over one second of steady running
-        t0 = time.monotonic()
-        n_states, n_contour = len(states), len(contour)
-        spin(ros_executor, lambda: time.monotonic() - t0 > 1.0, 5.0)
-        dt = time.monotonic() - t0
-        state_rate = (len(states) - n_states) / dt
-        contour_rate = (len(contour) - n_contour) / dt
-        assert state_rate > 600.0, f"/joint_states at {state_rate:.0f} Hz (configured 1000)"
-        assert contour_rate > 400.0, f"~/contour_error at {contour_rate:.0f} Hz"
-        assert any(abs(e) > 0.0 for _, eff in states for e in eff), "no torque applied"
-        assert not all(eff == [0.0, 0.0] for _, eff in states[-20:]), \
+        def steps_seen() -> int:
+            return max((ns for _, ns, _, _ in states), default=0) // 1_000_000
+
+        assert spin(ros_executor, lambda: steps_seen() >= LOCKSTEP_STEPS, 120.0), \
+            f"lockstep over DDS stalled at step {steps_seen()}"
+        closed_loop = list(states)
+
+        # every state seen is contour-sim's sampled run at its stamp: no step lost, shifted
+        # or repeated with another command, however DDS delivered
+        for _, ns, position, _ in closed_loop:
+            assert ns % 1_000_000 == 0, f"stamp {ns} ns is off the 1 ms grid"
+            k = ns // 1_000_000
+            np.testing.assert_allclose(position, reference.q[k], rtol=1e-9, atol=1e-12)
+        assert any(abs(e) > 0.0 for *_, eff in closed_loop for e in eff), "no torque applied"
+        assert contour, "no contour error published"
+        assert all(np.isfinite(contour))
+        assert not all(eff == [0.0, 0.0] for *_, eff in closed_loop[-20:]), \
             "torque zeroed before the controller was killed (watchdog tripped early?)"
 
         # kill the controller: the bridge must apply zero torque within its watchdog
@@ -108,14 +137,25 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
         controller.wait(5)
 
         def zeroed() -> bool:
-            return any(t > t_kill and eff == [0.0, 0.0] for t, eff in states[-200:])
+            return any(t > t_kill and eff == [0.0, 0.0] for t, _, eff in latest[-50:])
 
-        assert spin(ros_executor, zeroed, 5.0), "torque not zeroed after the controller died"
-        t_zero = next(t for t, eff in states if t > t_kill and eff == [0.0, 0.0])
+        assert spin(ros_executor, zeroed, 10.0), "torque not zeroed after the controller died"
+        t_zero = next(t for t, _, eff in latest if t > t_kill and eff == [0.0, 0.0])
         # watchdog + one bridge period + delivery to the probe on a noisy 2-core VM
-        assert t_zero - t_kill < WATCHDOG_S + 0.25, f"zeroed after {t_zero - t_kill:.3f} s"
-        spin(ros_executor, lambda: False, 0.2)
-        assert all(eff == [0.0, 0.0] for t, eff in states if t > t_zero + 0.01)
+        assert t_zero - t_kill < watchdog_s + 0.25, f"zeroed after {t_zero - t_kill:.3f} s"
+
+        # tripped: the plant advances one period per wall-clock cycle at the configured rate
+        # (stamps count the cycles, whatever the probe missed), and the torque stays zero
+        spin(ros_executor, lambda: time.monotonic() - t_zero > 0.2, 5.0)
+        n0 = len(latest)
+        spin(ros_executor,
+             lambda: len(latest) > n0 and time.monotonic() - latest[n0][0] > 1.0, 5.0)
+        window = latest[n0:]
+        cycles = (window[-1][1] - window[0][1]) / 1e9 * bridge_cfg.rate_hz
+        rate = cycles / (window[-1][0] - window[0][0])
+        assert 0.5 * bridge_cfg.rate_hz < rate < 1.5 * bridge_cfg.rate_hz, \
+            f"/joint_states at {rate:.0f} Hz (configured {bridge_cfg.rate_hz:g})"
+        assert all(eff == [0.0, 0.0] for *_, eff in window)
     finally:
         logs = [_stop(p) for p in procs]
     for p, log in zip(procs, logs, strict=True):

@@ -3,12 +3,16 @@
 Wraps the bridge helper's :class:`hardware_bridge.bridge.Bridge` (backend + safety layer).
 
 Lockstep (``backend.mode: lockstep``): the state of step k is published, then the plant
-waits. The first command that arrives is taken as the answer for step k: it goes through
-the safety layer (time base: the sample time), is applied, and the plant advances one
-period to step k + 1. If no command comes within ``resend_s`` (half the timeout, wall
-time) the same state is offered again (a lost best-effort sample must not stall the
-run; the controller answers a repeated stamp with its previous command, without stepping
-again). If none comes within
+waits. The answer for step k is the first command that either carries the tag of step k's
+stamp (contour_control.nodes.joint_input: our controller tags every command with the stamp
+of the state it answers) or carries no tag: it goes through the safety layer (time base:
+the sample time), is applied, and the plant advances one period to step k + 1. A command
+tagged with another stamp is a late answer to a state offered before (a resend) and is
+counted and dropped. If no command comes within ``resend_s`` (half the timeout, wall time)
+the same state is offered again (a lost best-effort sample must not stall the run; the
+controller answers a repeated stamp with its previous command, without stepping again, and
+that command's tag tells the two answers apart, so resends cannot shift the command
+sequence however late the answers come). If none comes within
 ``safety.command_timeout_s`` the watchdog trips: zero torque, the backend is disabled, and
 from then on the plant advances once per period on the wall clock so states keep flowing.
 
@@ -29,9 +33,14 @@ from hardware_bridge.backends.base import JointSample
 from hardware_bridge.bridge import Bridge
 
 RESEND_FRACTION = 0.5
-"""Resend a lockstep state after this fraction of the command timeout: long enough that a
-resend means a lost sample, not a slow reply (a slow reply to a resent state would be
-taken as the next step's command, since Float64MultiArray carries no step number)."""
+"""Resend a lockstep state after this fraction of the command timeout. Correctness does not
+depend on it (tagged answers are matched to their step); it only sets how soon a lost
+sample is replaced."""
+
+
+def time_ns(t_s: float) -> int:
+    """A sample time [s] as the integer nanoseconds of its published stamp."""
+    return round(t_s * 1e9)
 
 
 @dataclass(slots=True)
@@ -40,6 +49,8 @@ class SequencerCounters:
     resends: int = 0
     commands: int = 0
     commands_rejected: int = 0
+    stale_commands: int = 0
+    """Lockstep: commands tagged with the stamp of an earlier state (dropped)."""
     watchdog_trips: int = 0
 
 
@@ -75,11 +86,20 @@ class LockstepSequencer:
     def tripped(self) -> bool:
         return self.bridge.fault is not None
 
-    def on_command(self, now_s: float, tau: Sequence[float]) -> JointSample | None:
-        """A command arrived: apply it and advance; returns the next state to publish."""
+    def on_command(self, now_s: float, tau: Sequence[float], answers_ns: int | None = None
+                   ) -> JointSample | None:
+        """A command arrived: apply it and advance; returns the next state to publish.
+
+        ``answers_ns`` is the command's tag (the stamp [ns] of the state it answers) or None
+        (untagged: taken as the answer to the current state). A tag of another state drops
+        the command (``counters.stale_commands``).
+        """
         if self.sample is None or self.tripped:
             return None
         self.counters.commands += 1
+        if answers_ns is not None and answers_ns != time_ns(self.sample.t):
+            self.counters.stale_commands += 1
+            return None
         if not self.bridge.submit(self.sample.t, tau):
             self.counters.commands_rejected += 1
             return None
@@ -133,7 +153,9 @@ class FreeRunSequencer:
     def tripped(self) -> bool:
         return self.bridge.fault is not None
 
-    def on_command(self, now_s: float, tau: Sequence[float]) -> None:
+    def on_command(self, now_s: float, tau: Sequence[float], answers_ns: int | None = None
+                   ) -> None:
+        """Accept the latest command (``answers_ns`` is not used: every state is new)."""
         self.counters.commands += 1
         if not self.commanded and not self.tripped:
             self.bridge.safety.arm(now_s)

@@ -91,6 +91,11 @@ class ControlCore:
         self.config = config
         self.counters.gain_updates += 1
 
+    def is_repeat(self, stamp_s: float) -> bool:
+        """Whether a state stamped ``stamp_s`` repeats the last one stepped (a lockstep resend):
+        :meth:`step` would return the previous output without stepping again."""
+        return stamp_s == self._last_stamp and self._last_out is not None
+
     def step(self, stamp_s: float, q: tuple[float, float], dq: tuple[float, float]
              ) -> StepOutput | None:
         """Torque for the state sampled at ``stamp_s``; None without a reference.
@@ -103,7 +108,7 @@ class ControlCore:
         if table is None:
             self.counters.no_reference += 1
             return None
-        if stamp_s == self._last_stamp and self._last_out is not None:
+        if self.is_repeat(stamp_s):
             self.counters.repeated_states += 1
             return self._last_out
         if self.t_anchor is None:

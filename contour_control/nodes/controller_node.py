@@ -14,7 +14,6 @@ import sys
 from typing import Any
 
 import rclpy
-import rclpy.executors
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -31,7 +30,7 @@ from contour_control.nodes.control_core import (
     ControlCore,
     StepOutput,
 )
-from contour_control.nodes.joint_input import JointStateMapper
+from contour_control.nodes.joint_input import JointStateMapper, stamp_ns
 from contour_control.nodes.reference_table import ReferenceTableError, decode
 from contour_control.params import ArmConfig, ConfigError, ModelError, Section, load_arm
 from contour_control.params import load_controller as _load_controller
@@ -74,13 +73,13 @@ class ControllerNode(Node):
         self.decimation = int(self.values["node.monitor_decimation"])
         self.reference_errors = 0
         self.commands_sent = 0
-        self._latest: tuple[float, tuple[float, float], tuple[float, float]] | None = None
+        self._latest: tuple[float, int, tuple[float, float], tuple[float, float]] | None = None
         self._fresh = False
         self.stale_ticks = 0
         self._state_triggered = trigger == "state"
 
         self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
-                                                 rc.CONTROL_QOS)
+                                                 rc.COMMAND_QOS)
         self.contour_pub = self.create_publisher(Float64MultiArray, "~/contour_error",
                                                  rc.MONITOR_QOS)
         self.tracking_pub = self.create_publisher(Float64MultiArray, "~/tracking_error",
@@ -119,10 +118,9 @@ class ControllerNode(Node):
         converted = self.mapper.convert(msg.name, msg.position, msg.velocity)
         if converted is None:
             return
-        stamp = rc.stamp_seconds(msg.header.stamp)
-        if stamp == 0.0:
-            stamp = self.get_clock().now().nanoseconds * 1e-9
-        self._latest = (stamp, converted[0], converted[1])
+        # The stamp is the sample time, taken as it is: a lockstep run starts at exactly 0.
+        ns = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self._latest = (ns * 1e-9, ns, converted[0], converted[1])
         self._fresh = True
         if self._state_triggered:
             self._control()
@@ -136,13 +134,16 @@ class ControllerNode(Node):
     def _control(self) -> None:
         assert self._latest is not None
         self._fresh = False
-        stamp, q, dq = self._latest
+        stamp, ns, q, dq = self._latest
+        repeat = self.core.is_repeat(stamp)
         out = self.core.step(stamp, q, dq)
         if out is None:
             return
-        self.command_pub.publish(rc.multiarray(self.arm.joint_names, out.tau))
+        # a repeat (lockstep resend) is answered again, tagged with the same stamp, in case
+        # the first answer was lost; its monitoring values were published the first time
+        self.command_pub.publish(rc.command_message(self.arm.joint_names, out.tau, ns))
         self.commands_sent += 1
-        if self.core.counters.steps % self.decimation == 0:
+        if not repeat and self.core.counters.steps % self.decimation == 0:
             self._publish_monitoring(out)
 
     def _publish_monitoring(self, out: StepOutput) -> None:
@@ -192,31 +193,18 @@ class ControllerNode(Node):
         self.decimation = int(self.values["node.monitor_decimation"])
 
     def publish_zero(self) -> None:
-        """Command zero torque once (used on shutdown)."""
+        """Command zero torque once, untagged (used on shutdown)."""
         self.command_pub.publish(rc.multiarray(self.arm.joint_names, (0.0, 0.0)))
+
+
+def _zero_on_exit(node: ControllerNode) -> None:
+    if rclpy.ok(context=node.context):
+        node.publish_zero()
 
 
 def main(args: list[str] | None = None) -> int:
     """``ros2 run contour_control controller_node --ros-args --params-file <yaml>``."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except ConfigError as exc:
-        rclpy.logging.get_logger("controller_node").fatal(f"invalid parameters: {exc}")
-        code = 1
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            if rclpy.ok():
-                node.publish_zero()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return rc.run_node(ControllerNode, "controller_node", args, finish=_zero_on_exit)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,14 @@
-"""Checks of incoming joint states and torque commands, ROS-free.
+"""Checks of incoming joint states and the step tag of torque commands, ROS-free.
 
 A ``sensor_msgs/JointState`` may carry the joints in any order and more joints than ours;
 anything that does not give a finite position and velocity for each of our joints is
 rejected with a reason and counted, and the caller sends no command for it.
+
+Our controller tags each torque command with the stamp of the state it answers: a second
+``layout.dim`` of size 1 labelled ``stamp_ns=<header.stamp in ns>`` (the data stays the two
+torques, so ros2_control's forward command controller, which reads only ``data``, takes it
+as it is). A lockstep bridge uses the tag to tell the answer to its current state from a
+late answer to a state it offered before; an untagged command answers the current state.
 """
 
 from __future__ import annotations
@@ -10,6 +16,31 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+
+STAMP_TAG = "stamp_ns="
+"""Label prefix of the command dimension that names the answered state's stamp."""
+
+
+def stamp_ns(sec: int, nanosec: int) -> int:
+    """A builtin_interfaces/Time as integer nanoseconds (exact, no float rounding)."""
+    return sec * 1_000_000_000 + nanosec
+
+
+def stamp_tag(answered_ns: int) -> str:
+    """The label of the tag dimension for a command answering the state stamped ``answered_ns``."""
+    return f"{STAMP_TAG}{answered_ns}"
+
+
+def answered_stamp_ns(labels: Sequence[str]) -> int | None:
+    """The answered state's stamp [ns] from a command's dim labels; None when untagged or
+    the tag is malformed."""
+    for label in labels:
+        if label.startswith(STAMP_TAG):
+            try:
+                return int(label[len(STAMP_TAG):])
+            except ValueError:
+                return None
+    return None
 
 
 @dataclass(slots=True)

@@ -19,6 +19,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from contour_control.control.factory import ControllerConfig
 from contour_control.nodes.control_core import ControlCore, StepOutput
 from hardware_bridge.backends.base import JointSample
 from hardware_bridge.bridge import Bridge
@@ -88,7 +89,15 @@ class ControlLoop:
         self.monitor: deque[tuple[JointSample, StepOutput | None]] = deque(maxlen=64)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._gains: deque[ControllerConfig] = deque(maxlen=1)
         self.warnings: list[str] = []
+        self.error: str | None = None
+        """Why the loop thread ended early (an exception: backend, controller), else None."""
+
+    def request_gains(self, config: ControllerConfig) -> None:
+        """New gains from another thread, applied by the loop at the start of its next cycle
+        (``ControlCore.set_gains``), so a step never sees a half-swapped controller."""
+        self._gains.append(config)
 
     def start(self, realtime: bool = False, priority: int = 80, cpu: int = -1,
               max_cycles: int = 0) -> None:
@@ -96,7 +105,10 @@ class ControlLoop:
         def target() -> None:
             if realtime:
                 self.warnings.extend(apply_realtime(priority, cpu))
-            self.run(max_cycles)
+            try:
+                self.run(max_cycles)
+            except Exception as exc:  # reported through `error`; run() left zero torque
+                self.error = f"{type(exc).__name__}: {exc}"
 
         self._thread = threading.Thread(target=target, name="control_loop", daemon=True)
         self._thread.start()
@@ -130,6 +142,8 @@ class ControlLoop:
                 if late > period:
                     stats.overruns += 1
                     k += math.floor(late / period)
+                if self._gains:
+                    core.set_gains(self._gains.popleft())
                 sample = bridge.read()
                 out = core.step(sample.t, sample.position_rad, sample.velocity_rad_s) \
                     if sample.valid else None

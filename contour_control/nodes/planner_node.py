@@ -13,8 +13,6 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-import rclpy
-import rclpy.executors
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -94,23 +92,7 @@ class PlannerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """``ros2 run contour_control planner_node --ros-args --params-file <yaml>``."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except ConfigError as exc:
-        rclpy.logging.get_logger("planner_node").fatal(f"invalid parameters: {exc}")
-        code = 1
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return rc.run_node(PlannerNode, "planner_node", args)
 
 
 if __name__ == "__main__":

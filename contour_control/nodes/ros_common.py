@@ -1,11 +1,14 @@
-"""rclpy helpers shared by the node shells: QoS, parameter declaration, message building."""
+"""rclpy helpers shared by the node shells: start-up, QoS, parameters, message building."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any, TypeVar
 
+import rclpy
+import rclpy.executors
+import rclpy.logging
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
@@ -15,15 +18,26 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from contour_control.nodes import parameters as schema
+from contour_control.nodes.joint_input import stamp_tag
 from contour_control.nodes.parameters import ParamSpec
 from contour_control.nodes.reference_table import EncodedTable
 from contour_control.params import ConfigError
+
+NodeT = TypeVar("NodeT", bound=Node)
 
 CONTROL_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
-"""States and commands: best effort, keep last 1 (a late sample is worthless)."""
+"""States (and the bridge's command subscription): best effort, keep last 1 (a late sample
+is worthless). A best-effort subscription matches reliable and best-effort publishers."""
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""The controller's command publisher: reliable, keep last 1. A best-effort publisher would
+not match ros2_control's forward command controller, which subscribes reliable
+(SystemDefaultsQoS); a reliable one matches both it and our best-effort bridge."""
 REFERENCE_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -65,8 +79,56 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
-def declare(node: Node, specs: Iterable[ParamSpec], source: str) -> dict[str, Any]:
+def run_node(factory: Callable[[], NodeT], name: str, args: list[str] | None = None,
+             start: Callable[[NodeT], bool] | None = None,
+             finish: Callable[[NodeT], None] | None = None) -> int:
+    """The ``main`` of every node executable: init, build, spin, clean up; the exit code.
+
+    Parameters
+    ----------
+    factory : builds the node (after ``rclpy.init``); a ConfigError it raises is logged as
+        ``invalid parameters: ...`` (fatal) and gives exit code 1, never a traceback.
+    name : logger name for that message.
+    args : command line for ``rclpy.init`` (None: ``sys.argv``).
+    start : run on the new node before spinning; False means exit code 1 without spinning.
+    finish : run before the node is destroyed (also after Ctrl-C or an external shutdown),
+        e.g. to leave the actuators at zero torque.
+
+    Returns
+    -------
+    int
+        0 after Ctrl-C / external shutdown, 1 on invalid parameters or a failed ``start``.
+    """
+    rclpy.init(args=args)
+    node: NodeT | None = None
+    code = 0
+    try:
+        node = factory()
+        if start is not None and not start(node):
+            code = 1
+        else:
+            rclpy.spin(node)
+    except ConfigError as exc:
+        rclpy.logging.get_logger(name).fatal(f"invalid parameters: {exc}")
+        code = 1
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if finish is not None:
+                finish(node)
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+def declare(node: Node, specs: Iterable[ParamSpec], source: str,
+            values_from_file: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Declare every spec on ``node``; returns the set values by name (unset ones left out).
+
+    ``values_from_file`` (optional) gives the value of specs without a default of their own
+    (composed_node: its config file's sections); a parameter override still wins.
 
     Raises
     ------
@@ -74,11 +136,14 @@ def declare(node: Node, specs: Iterable[ParamSpec], source: str) -> dict[str, An
         A value of the wrong type in the parameter file, or a required parameter missing.
     """
     values: dict[str, Any] = {}
+    from_file = values_from_file or {}
     for spec in specs:
         ros_type = _ROS_TYPES[spec.type]
         try:
             if spec.default is not None:
                 node.declare_parameter(spec.name, spec.default, descriptor(spec))
+            elif spec.name in from_file:
+                node.declare_parameter(spec.name, from_file[spec.name], descriptor(spec))
             else:
                 node.declare_parameter(spec.name, ros_type, descriptor(spec))
         except InvalidParameterTypeException as exc:
@@ -110,6 +175,15 @@ def multiarray(fields: Sequence[str], values: Sequence[float]) -> Float64MultiAr
     msg.layout.dim = [MultiArrayDimension(label=",".join(fields), size=len(fields),
                                           stride=len(fields))]
     msg.data = [float(v) for v in values]
+    return msg
+
+
+def command_message(joint_names: Sequence[str], tau: Sequence[float], answered_ns: int
+                    ) -> Float64MultiArray:
+    """A torque command (ros2_control forward-command layout) tagged with the stamp [ns] of
+    the state it answers: dims ``joint names`` (size 2) x ``stamp_ns=<ns>`` (size 1)."""
+    msg = multiarray(joint_names, tau)
+    msg.layout.dim.append(MultiArrayDimension(label=stamp_tag(answered_ns), size=1, stride=1))
     return msg
 
 
