@@ -164,13 +164,15 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
             assert p.returncode in (0, -signal.SIGINT), log
 
 
-@pytest.mark.parametrize("script", ["planner_node", "controller_node", "bridge_node"])
+@pytest.mark.parametrize("script",
+                         ["planner_node", "controller_node", "bridge_node", "composed_node"])
 def test_node_exits_with_a_message_on_a_bad_parameter_file(
         tmp_path: Path, script: str, ros_subprocess_env: dict[str, str]) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text(SIM_1KHZ.read_text().replace("gravity_mps2: 9.8", "gravity_mps2: fast"))
     cmd = [_script(script), *(["--autostart"] if script == "bridge_node" else []),
-           "--ros-args", "--params-file", str(bad)]
+           "--ros-args", *(["-p", f"config_file:={bad}"] if script == "composed_node"
+                           else ["--params-file", str(bad)])]
     out = subprocess.run(cmd, env=ros_subprocess_env, capture_output=True, text=True,
                          timeout=60)
     assert out.returncode == 1, out.stdout + out.stderr

@@ -8,7 +8,10 @@ loop runs anyway). The node publishes the same monitoring topics as the split se
 decimated by ``node.monitor_decimation``, from the executor thread: the loop only appends
 to a bounded deque and never blocks on ROS. All settings come from ``config_file`` (the
 ROS 2 parameter file of the split setup: its planner_node, controller_node and bridge_node
-sections).
+sections). The controller_node parameters (gains) are also declared on this node, with the
+file's values, and change at runtime as on controller_node: validated by the lead's loader
+(a rejected change keeps the old gains and says why), then handed to the loop thread, which
+swaps them in at the start of its next cycle.
 """
 
 from __future__ import annotations
@@ -16,9 +19,9 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-import rclpy
-import rclpy.executors
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -30,9 +33,10 @@ from contour_control.nodes.control_core import (
     TRACKING_FIELDS,
     ControlCore,
 )
+from contour_control.nodes.controller_node import load_controller_values
 from contour_control.nodes.loop import ControlLoop
 from contour_control.nodes.reference_table import decode, encode, sample_trajectory
-from contour_control.params import ConfigError, load_config
+from contour_control.params import ConfigError, load_config, node_parameters, read_yaml
 from contour_control.planning import PlanningError, build_trajectory, load_planner_section
 from hardware_bridge.backends import make_backend
 from hardware_bridge.bridge import Bridge
@@ -42,8 +46,19 @@ from hardware_bridge.safety import SafetyLayer
 SOURCE = "composed_node parameters"
 
 
-def build_loop(config_file: str, rate_hz: float, decimation: int) -> ControlLoop:
-    """Everything of the composed loop from one parameter file (raises ConfigError)."""
+def controller_file_values(config_file: str) -> dict[str, Any]:
+    """The ``controller_node`` parameters of ``config_file``, by dotted name."""
+    section = node_parameters(read_yaml(config_file), "controller_node", config_file)
+    return schema.subset(schema.flatten(section.data), schema.CONTROLLER_PARAMS)
+
+
+def build_loop(config_file: str, rate_hz: float, decimation: int,
+               controller_values: dict[str, Any] | None = None) -> ControlLoop:
+    """Everything of the composed loop from one parameter file (raises ConfigError).
+
+    ``controller_values`` (dotted ``controller_node`` parameters) replace the file's
+    controller section when given.
+    """
     config = load_config(config_file)
     bridge_cfg = load_bridge_file(config_file)
     arm = config.arm.params
@@ -54,7 +69,11 @@ def build_loop(config_file: str, rate_hz: float, decimation: int) -> ControlLoop
         raise ConfigError(config_file, "planner", str(exc)) from exc
     table = encode(sample_trajectory(trajectory, section.planner.table_period_s))
     period = 1.0 / (rate_hz if rate_hz > 0.0 else bridge_cfg.rate_hz)
-    core = ControlCore(config.controller, config.control_model, arm, period)
+    controller, model = config.controller, config.control_model
+    if controller_values is not None:
+        controller, model_error = load_controller_values(controller_values, config_file)
+        model = model_error.apply(arm)
+    core = ControlCore(controller, model, arm, period)
     core.set_reference(decode(table.labels, table.sizes, table.data))
     bridge = Bridge(make_backend(bridge_cfg), SafetyLayer(bridge_cfg.safety, bridge_cfg.arm))
     return ControlLoop(bridge, core, period, decimation)
@@ -67,7 +86,10 @@ class ComposedNode(Node):
         super().__init__(node_name, **kwargs)
         self.values = rc.declare(self, schema.NODE_SCHEMAS["composed_node"], SOURCE)
         v = self.values
-        self.loop = build_loop(v["config_file"], v["node.rate_hz"], v["node.monitor_decimation"])
+        self.values.update(rc.declare(self, schema.CONTROLLER_PARAMS, SOURCE,
+                                      controller_file_values(v["config_file"])))
+        self.loop = build_loop(v["config_file"], v["node.rate_hz"], v["node.monitor_decimation"],
+                               schema.subset(v, schema.CONTROLLER_PARAMS))
         self.joint_names = list(load_config(v["config_file"]).arm.joint_names)
         self.state_pub = self.create_publisher(JointState, "/joint_states", rc.MONITOR_QOS)
         self.command_pub = self.create_publisher(Float64MultiArray,
@@ -83,10 +105,31 @@ class ComposedNode(Node):
         self.create_timer(v["node.diagnostics_period_s"], self._publish_diagnostics)
         duration = v["node.duration_s"]
         max_cycles = round(duration / self.loop.period_s) if duration > 0 else 0
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.loop.start(v["node.realtime"], v["node.priority"], v["node.cpu"], max_cycles)
         self.get_logger().info(
             f"loop at {1.0 / self.loop.period_s:g} Hz, {self.loop.core.config.type}")
         self._warned = 0
+
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Validation only (no side effects): the proposed controller set through the loader."""
+        proposed = rc.overlay(self.values, params)
+        try:
+            load_controller_values(schema.subset(proposed, schema.CONTROLLER_PARAMS), SOURCE)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        self.values = rc.overlay(self.values, params)
+        names = {p.name for p in params}
+        if names & {s.name for s in schema.CONTROLLER_PARAMS}:
+            config, _ = load_controller_values(
+                schema.subset(self.values, schema.CONTROLLER_PARAMS), SOURCE)
+            self.loop.request_gains(config)
+            self.get_logger().info(f"gains updated: {sorted(names)}")
+        self.loop.decimation = max(1, int(self.values["node.monitor_decimation"]))
 
     def _drain(self) -> None:
         for warning in self.loop.warnings[self._warned:]:
@@ -111,15 +154,17 @@ class ComposedNode(Node):
         s = self.loop.stats
         bridge = self.loop.bridge
         fault = bridge.fault
-        level = rc.ERROR if fault and self.loop.running else rc.OK
+        level = rc.ERROR if (fault and self.loop.running) or self.loop.error else rc.OK
+        message = self.loop.error or fault or ("running" if self.loop.running else "stopped")
         values: dict[str, Any] = {
             "running": self.loop.running, "cycles": s.cycles, "overruns": s.overruns,
             "max_lateness_s": s.max_lateness_s, "cycles_without_command": s.no_command,
-            "fault": fault or "",
+            "fault": fault or "", "loop_error": self.loop.error or "",
+            "gain_updates": self.loop.core.counters.gain_updates,
         }
         values.update({f"safety.{k}": n for k, n in bridge.safety.counters.as_dict().items()})
         values.update({f"backend.{k}": n for k, n in bridge.backend.counters.as_dict().items()})
-        status = rc.status(f"{self.get_name()}: loop", level, fault or "running", values)
+        status = rc.status(f"{self.get_name()}: loop", level, message, values)
         self.diag_pub.publish(rc.diagnostics(self, [status]))
 
     def destroy_node(self) -> None:
@@ -129,23 +174,7 @@ class ComposedNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """``ros2 run contour_control composed_node --ros-args -p config_file:=<yaml>``."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = ComposedNode()
-        rclpy.spin(node)
-    except ConfigError as exc:
-        rclpy.logging.get_logger("composed_node").fatal(f"invalid parameters: {exc}")
-        code = 1
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return rc.run_node(ComposedNode, "composed_node", args)
 
 
 if __name__ == "__main__":

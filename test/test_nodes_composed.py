@@ -1,0 +1,87 @@
+"""composed_node as a ROS node (rclpy, in-process executor) on the simulated plant with
+config/simulation_1khz.yaml: the loop thread drives the plant, the monitoring topics come
+at the configured decimated rate, gains change at runtime as on controller_node, and
+destroying the node stops the loop with zero torque."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+
+def test_composed_node_runs_monitors_takes_gains_and_stops_at_zero_torque(
+        rclpy_context: Any, ros_executor: Any, ros_helpers: Any) -> None:
+    import rclpy
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from contour_control.nodes import ros_common as rc
+    from contour_control.nodes.composed_node import ComposedNode
+    from contour_control.nodes.control_core import CONTOUR_FIELDS
+
+    spin = ros_helpers.spin_until
+    decimation = 10
+    node = ComposedNode(context=rclpy_context, parameter_overrides=[
+        Parameter("config_file", value=str(ros_helpers.SIM_1KHZ)),
+        Parameter("node.monitor_decimation", value=decimation)])
+    ros_executor.add_node(node)
+    probe = rclpy.create_node("composed_probe", context=rclpy_context)
+    ros_executor.add_node(probe)
+    states: list[tuple[float, list[float]]] = []
+    contour: list[tuple[float, Any]] = []
+    probe.create_subscription(JointState, "/joint_states",
+                              lambda m: states.append((time.monotonic(), list(m.effort))),
+                              rc.MONITOR_QOS)
+    probe.create_subscription(Float64MultiArray, "/composed_node/contour_error",
+                              lambda m: contour.append((time.monotonic(), m)), rc.MONITOR_QOS)
+
+    loop = node.loop
+    period_s = loop.period_s
+    assert period_s == 1e-3  # backend.rate_hz of the file (node.rate_hz 0: the bridge's)
+    assert spin(ros_executor, lambda: len(contour) >= 20, 30.0), "no ~/contour_error"
+    assert loop.running and loop.error is None
+    label = contour[-1][1].layout.dim[0].label
+    assert label == ",".join(CONTOUR_FIELDS)
+
+    # rates over about one second of running: the configured decimated rate, generous band
+    n_states, n_contour, t0, c0 = len(states), len(contour), time.monotonic(), loop.stats.cycles
+    spin(ros_executor, lambda: time.monotonic() - t0 > 1.0, 5.0)
+    dt = time.monotonic() - t0
+    expected = 1.0 / (period_s * decimation)
+    for name, n in (("/joint_states", len(states) - n_states),
+                    ("~/contour_error", len(contour) - n_contour)):
+        assert 0.5 * expected < n / dt < 1.5 * expected, f"{name} at {n / dt:.0f} Hz"
+    assert loop.stats.cycles - c0 > 0.5 * dt / period_s, "the loop does not keep its rate"
+    # torques flow: the controller's torque is applied to the plant
+    assert any(abs(e) > 0.0 for _, eff in states for e in eff)
+    assert loop.core.counters.steps > 0 and loop.bridge.fault is None
+
+    # a gain change: validated, then swapped in by the loop thread
+    before = loop.core.config
+    result = node.set_parameters([Parameter("antsmc.xi", value=1000.0)])[0]
+    assert result.successful, result.reason
+    assert spin(ros_executor, lambda: loop.core.counters.gain_updates == 1, 5.0)
+    assert loop.core.config.antsmc.xi == 1000.0 and before.antsmc.xi != 1000.0
+    # rejected: the reason names the key, the gains in force stay
+    in_force = loop.core.config
+    result = node.set_parameters([Parameter("surface.alpha", value=4)])[0]
+    assert not result.successful and "surface.alpha" in result.reason
+    result = node.set_parameters([Parameter("controller.type", value="pid")])[0]
+    assert not result.successful  # read-only: structural
+    spin(ros_executor, lambda: False, 0.1)
+    assert loop.core.config is in_force and loop.core.counters.gain_updates == 1
+    # the monitoring decimation is a runtime parameter of the loop
+    assert node.set_parameters([Parameter("node.monitor_decimation", value=20)])[0].successful
+    assert loop.decimation == 20
+
+    # destroying the node stops the loop; the backend ends at zero torque, disabled, closed
+    ros_executor.remove_node(node)
+    node.destroy_node()
+    assert not loop.running
+    backend = loop.bridge.backend
+    assert not backend.enabled and not backend._open
+    assert backend.rig.command_nm == (0.0, 0.0)
+    cycles = loop.stats.cycles
+    time.sleep(0.05)
+    assert loop.stats.cycles == cycles
