@@ -60,6 +60,8 @@ class BridgeNode(LifecycleNode):
         self._state_msg.name = list(self.joint_names)
         self._timer = None
         self._active = False
+        self.invalid_samples = 0
+        """Samples not published because the backend marked them not fresh."""
         self.configure_error = ""
         self.state_pub = None
         self.clock_pub = None
@@ -182,7 +184,13 @@ class BridgeNode(LifecycleNode):
             self._publish(sample)
 
     def _publish(self, sample: JointSample) -> None:
+        """Publish a fresh sample (and, in lockstep, /clock). A sample the backend marks not
+        fresh (missed or rejected feedback, latched fault) repeats old values: it is counted,
+        not published, so no controller computes a torque from it as if it were new."""
         assert self.config is not None and self.state_pub is not None
+        if not sample.valid:
+            self.invalid_samples += 1
+            return
         msg = self._state_msg
         if self.config.mode == "lockstep":
             stamp = rclpy.time.Time(nanoseconds=time_ns(sample.t)).to_msg()
@@ -198,7 +206,8 @@ class BridgeNode(LifecycleNode):
 
     def _publish_diagnostics(self) -> None:
         state = self._state_machine.current_state[1] if hasattr(self, "_state_machine") else ""
-        values: dict[str, Any] = {"lifecycle_state": state}
+        values: dict[str, Any] = {"lifecycle_state": state,
+                                  "invalid_samples_not_published": self.invalid_samples}
         level, message = rc.OK, state
         if self.configure_error:
             level, message = rc.ERROR, f"configure failed: {self.configure_error}"

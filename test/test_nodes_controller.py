@@ -215,3 +215,26 @@ def test_controller_commands_reach_a_reliable_subscriber_tagged_with_the_state(
     assert controller.core.counters.steps == 2 and controller.core.counters.repeated_states == 1
     spin(ros_executor, lambda: False, 0.2)
     assert len(contour) == 2
+
+
+def test_bridge_does_not_publish_samples_that_are_not_fresh(
+        rclpy_context: Any, ros_executor: Any, probe: Any, ros_helpers: Any) -> None:
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    from hardware_bridge.bridge_node import BridgeNode
+
+    spin = ros_helpers.spin_until
+    bridge = BridgeNode(**ros_helpers.node_kwargs(
+        rclpy_context, **{"backend.mode": "free_run", "backend.rate_hz": 200.0}))
+    ros_executor.add_node(bridge)
+    assert bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    assert bridge.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    assert spin(ros_executor, lambda: len(probe.states) >= 5, 5.0)
+    # the backend latches a fault: from now on its samples are marked not fresh
+    bridge.bridge.backend.latch_fault("feedback lost (test)")
+    spin(ros_executor, lambda: False, 0.05)  # whatever was in flight
+    n = len(probe.states)
+    assert spin(ros_executor, lambda: bridge.invalid_samples >= 10, 5.0)
+    spin(ros_executor, lambda: False, 0.05)
+    assert len(probe.states) == n, "stale samples published as new states"
+    assert bridge.bridge.last_applied == (0.0, 0.0) and not bridge.bridge.backend.enabled

@@ -137,6 +137,8 @@ class ComposedNode(Node):
         self._warned = len(self.loop.warnings)
         while self.loop.monitor:
             sample, out = self.loop.monitor.popleft()
+            if not sample.valid:
+                continue  # not fresh (as bridge_node: not published as a state)
             msg = JointState()
             msg.header.stamp = self.get_clock().now().to_msg()
             msg.name = self.joint_names
