@@ -58,10 +58,7 @@ def bench_dds(config: Path, seconds: float) -> None:
         subprocess.Popen([str(binary / "controller_node"), *args], env=env,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
         subprocess.Popen([str(binary / "bridge_node"), "--autostart", *args,
-                          "-p", "backend.mode:=free_run", "-p", "backend.rate_hz:=1000.0",
-                          "-p", "backend.sim.substeps:=10",
-                          "-p", "backend.sim.initial_position_rad:=[0.3, 0.3]",
-                          "-p", "safety.torque_limit_nm:=[80.0, 20.0]"],
+                          "-p", "backend.mode:=free_run"],
                          env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
     ]
     rclpy.init()

@@ -8,6 +8,7 @@ launch packages are not installable in CI).
 from __future__ import annotations
 
 from launch.actions import EmitEvent, RegisterEventHandler
+from launch.conditions import Condition
 from launch.events import matches_action
 from launch_ros.actions import LifecycleNode
 from launch_ros.event_handlers import OnStateTransition
@@ -17,7 +18,8 @@ from lifecycle_msgs.msg import Transition
 from launch import Action
 
 
-def configure_then_activate(node: LifecycleNode) -> list[Action]:
+def configure_then_activate(node: LifecycleNode, condition: Condition | None = None
+                            ) -> list[Action]:
     """Actions that bring the managed ``node`` to *active* when the launch starts.
 
     The first action registers a handler that requests ``activate`` once the node reaches
@@ -27,6 +29,7 @@ def configure_then_activate(node: LifecycleNode) -> list[Action]:
     Parameters
     ----------
     node : the lifecycle node action of the launch description (the bridge).
+    condition : launch both actions only under this condition (that of the node).
 
     Returns
     -------
@@ -36,9 +39,9 @@ def configure_then_activate(node: LifecycleNode) -> list[Action]:
 
     def change(transition_id: int) -> EmitEvent:
         return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node),
-                                           transition_id=transition_id))
+                                           transition_id=transition_id), condition=condition)
 
     activate_when_inactive = RegisterEventHandler(OnStateTransition(
         target_lifecycle_node=node, goal_state="inactive",
-        entities=[change(Transition.TRANSITION_ACTIVATE)]))
+        entities=[change(Transition.TRANSITION_ACTIVATE)]), condition=condition)
     return [activate_when_inactive, change(Transition.TRANSITION_CONFIGURE)]

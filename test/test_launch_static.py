@@ -24,6 +24,7 @@ ALLOWED_IMPORTS = {"launch", "launch_ros", "lifecycle_msgs"}
 HELPER_MODULE = "contour_control.launch_helpers"
 HELPER = REPO / "contour_control" / "launch_helpers.py"
 NODE_ACTIONS = {"Node", "LifecycleNode"}
+SPLIT_NODES = {"planner_node", "controller_node", "bridge_node"}
 
 
 def _tree(path: Path) -> ast.Module:
@@ -118,7 +119,8 @@ def test_launched_executables_are_console_scripts(path: Path) -> None:
     constants = _constants(tree)
     scripts = console_scripts()
     actions = _node_actions(tree)
-    assert len(actions) == 3
+    names = {_value({k.arg: k.value for k in c.keywords}["name"], constants) for c in actions}
+    assert len(actions) == 4 and names == SPLIT_NODES | {"composed_node"}
     for call in actions:
         kw = {k.arg: k.value for k in call.keywords}
         assert _value(kw["package"], constants) == "contour_control"
@@ -127,6 +129,40 @@ def test_launched_executables_are_console_scripts(path: Path) -> None:
         assert _value(kw["name"], constants) == executable
         if getattr(call.func, "id", "") == "LifecycleNode":
             assert executable == "bridge_node"
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_composed_argument_switches_between_split_nodes_and_composed_node(path: Path) -> None:
+    """``composed:=true`` launches composed_node alone, otherwise the three nodes (and the
+    bridge's lifecycle events) run: the conditions must be complementary."""
+    tree = _tree(path)
+    constants = _constants(tree)
+    arguments = {_value(n.args[0], constants) for n in ast.walk(tree) if isinstance(n, ast.Call)
+                 and getattr(n.func, "id", None) == "DeclareLaunchArgument"}
+    assert "composed" in arguments
+    conditions = {}
+    for n in ast.walk(tree):  # split = UnlessCondition(composed), composed = LaunchConfiguration
+        if isinstance(n, ast.Assign) and isinstance(n.value, ast.Call):
+            conditions[n.targets[0].id] = n.value
+
+    def kind(expr: ast.expr) -> str:
+        call = conditions.get(expr.id) if isinstance(expr, ast.Name) else expr
+        assert isinstance(call, ast.Call), ast.dump(expr)
+        argument = call.args[0]
+        if isinstance(argument, ast.Name):
+            argument = conditions[argument.id]
+        assert argument.func.id == "LaunchConfiguration"
+        assert ast.literal_eval(argument.args[0]) == "composed"
+        return call.func.id
+
+    for call in _node_actions(tree):
+        kw = {k.arg: k.value for k in call.keywords}
+        name = _value(kw["name"], constants)
+        expected = "IfCondition" if name == "composed_node" else "UnlessCondition"
+        assert "condition" in kw and kind(kw["condition"]) == expected, name
+    helper = next(n for n in ast.walk(tree) if isinstance(n, ast.Call)
+                  and getattr(n.func, "id", None) == "configure_then_activate")
+    assert len(helper.args) == 2 and kind(helper.args[1]) == "UnlessCondition"
 
 
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
@@ -172,7 +208,7 @@ def test_inline_parameters_do_not_repeat_the_parameter_file(path: Path) -> None:
     for call in _node_actions(tree):
         kw = {k.arg: k.value for k in call.keywords}
         name = _value(kw["name"], constants)
-        in_file = {**shared, **flatten(data[name]["ros__parameters"])}
+        in_file = {**shared, **flatten(data.get(name, {}).get("ros__parameters", {}))}
         for item in kw["parameters"].elts:
             if isinstance(item, ast.Name) and isinstance(constants.get(item.id), dict):
                 pairs = list(constants[item.id].items())

@@ -35,6 +35,12 @@ def test_composed_node_runs_monitors_takes_gains_and_stops_at_zero_torque(
                               rc.MONITOR_QOS)
     probe.create_subscription(Float64MultiArray, "/composed_node/contour_error",
                               lambda m: contour.append((time.monotonic(), m)), rc.MONITOR_QOS)
+    copies: list[Any] = []
+    actuation: list[Any] = []  # the split bridge's command topic: composed must stay off it
+    probe.create_subscription(Float64MultiArray, "/composed_node/commands", copies.append,
+                              rc.MONITOR_QOS)
+    probe.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                              actuation.append, rc.CONTROL_QOS)
 
     loop = node.loop
     period_s = loop.period_s
@@ -56,6 +62,7 @@ def test_composed_node_runs_monitors_takes_gains_and_stops_at_zero_torque(
     # torques flow: the controller's torque is applied to the plant
     assert any(abs(e) > 0.0 for _, eff in states for e in eff)
     assert loop.core.counters.steps > 0 and loop.bridge.fault is None
+    assert copies and actuation == []
 
     # a gain change: validated, then swapped in by the loop thread
     before = loop.core.config

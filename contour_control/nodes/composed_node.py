@@ -17,6 +17,7 @@ swaps them in at the start of its next cycle.
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
@@ -40,7 +41,7 @@ from contour_control.params import ConfigError, load_config, node_parameters, re
 from contour_control.planning import PlanningError, build_trajectory, load_planner_section
 from hardware_bridge.backends import make_backend
 from hardware_bridge.bridge import Bridge
-from hardware_bridge.config import load_bridge_file
+from hardware_bridge.config import BACKEND_TYPES, load_bridge_file
 from hardware_bridge.safety import SafetyLayer
 
 SOURCE = "composed_node parameters"
@@ -53,14 +54,19 @@ def controller_file_values(config_file: str) -> dict[str, Any]:
 
 
 def build_loop(config_file: str, rate_hz: float, decimation: int,
-               controller_values: dict[str, Any] | None = None) -> ControlLoop:
+               controller_values: dict[str, Any] | None = None,
+               backend_type: str = "") -> ControlLoop:
     """Everything of the composed loop from one parameter file (raises ConfigError).
 
     ``controller_values`` (dotted ``controller_node`` parameters) replace the file's
-    controller section when given.
+    controller section when given; ``backend_type`` (non-empty) its ``backend.type``.
     """
     config = load_config(config_file)
     bridge_cfg = load_bridge_file(config_file)
+    if backend_type:
+        if backend_type not in BACKEND_TYPES:
+            raise ConfigError(SOURCE, "node.backend_type", f"must be one of {BACKEND_TYPES}")
+        bridge_cfg = replace(bridge_cfg, backend_type=backend_type)
     arm = config.arm.params
     section = load_planner_section(config.planner_section, config.source, arm)
     try:
@@ -84,16 +90,19 @@ class ComposedNode(Node):
 
     def __init__(self, node_name: str = "composed_node", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        self.values = rc.declare(self, schema.NODE_SCHEMAS["composed_node"], SOURCE)
+        self.values = rc.declare(self, schema.COMPOSED_NODE_PARAMS, SOURCE)
         v = self.values
         self.values.update(rc.declare(self, schema.CONTROLLER_PARAMS, SOURCE,
                                       controller_file_values(v["config_file"])))
         self.loop = build_loop(v["config_file"], v["node.rate_hz"], v["node.monitor_decimation"],
-                               schema.subset(v, schema.CONTROLLER_PARAMS))
+                               schema.subset(v, schema.CONTROLLER_PARAMS),
+                               v["node.backend_type"])
         self.joint_names = list(load_config(v["config_file"]).arm.joint_names)
         self.state_pub = self.create_publisher(JointState, "/joint_states", rc.MONITOR_QOS)
-        self.command_pub = self.create_publisher(Float64MultiArray,
-                                                 "/effort_controller/commands", rc.MONITOR_QOS)
+        # monitoring copy of the applied command, in the node's namespace: never on the
+        # actuation topic, where a bridge or a ros2_control rig would apply it
+        self.command_pub = self.create_publisher(Float64MultiArray, "~/commands",
+                                                 rc.MONITOR_QOS)
         self.contour_pub = self.create_publisher(Float64MultiArray, "~/contour_error",
                                                  rc.MONITOR_QOS)
         self.tracking_pub = self.create_publisher(Float64MultiArray, "~/tracking_error",

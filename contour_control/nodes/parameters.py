@@ -233,6 +233,8 @@ COMPOSED_NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("config_file", STRING,
               "parameter file with the planner_node, controller_node and bridge_node sections",
               True),
+    ParamSpec("node.backend_type", STRING,
+              "backend: sim | can | serial (empty: backend.type of config_file)", True, ""),
     ParamSpec("node.rate_hz", DOUBLE, "loop rate [Hz] (default: backend.rate_hz)", True,
               0.0, minimum=0.0, maximum=10000.0),
     ParamSpec("node.monitor_decimation", INTEGER,
@@ -249,7 +251,8 @@ COMPOSED_NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("node.diagnostics_period_s", DOUBLE, "period of /diagnostics [s]", True, 1.0,
               minimum=0.01, maximum=60.0),
 )
-NODE_SCHEMAS["composed_node"] = COMPOSED_NODE_PARAMS
+NODE_SCHEMAS["composed_node"] = COMPOSED_NODE_PARAMS + CONTROLLER_PARAMS
+"""composed_node: its own parameters, then controller_node's (values from ``config_file``)."""
 
 
 def nest(flat: Mapping[str, Any]) -> dict[str, Any]:
