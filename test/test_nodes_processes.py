@@ -7,12 +7,14 @@ the loaded machine deliver (a free-running 1 kHz loop over DDS on a starved 2-co
 a fraction of the states to the controller, the commands are held for several periods and
 the arm runs into its position limit, which says nothing about the nodes). Every state the
 probe sees must therefore equal contour-sim's sampled run at its stamp. After the kill, the
-watchdog trips and the bridge runs on the wall clock at the configured rate, zero torque.
+watchdog trips within its timeout (measured by the bridge) and the bridge runs on the wall
+clock at the configured rate, zero torque.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -66,6 +68,7 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
         rclpy_context: Any, ros_executor: Any, ros_subprocess_env: dict[str, str],
         ros_helpers: Any) -> None:
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -101,6 +104,11 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
         QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     probe.create_subscription(Float64MultiArray, "/controller_node/contour_error",
                               lambda m: contour.append(m.data[0]), rc.MONITOR_QOS)
+    bridge_faults: list[str] = []
+    probe.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: bridge_faults.extend(st.message for st in m.status
+                                       if st.name.startswith("bridge_node")), 100)
 
     procs: list[subprocess.Popen] = []
     try:
@@ -141,8 +149,15 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
 
         assert spin(ros_executor, zeroed, 10.0), "torque not zeroed after the controller died"
         t_zero = next(t for t, _, eff in latest if t > t_kill and eff == [0.0, 0.0])
-        # watchdog + one bridge period + delivery to the probe on a noisy 2-core VM
-        assert t_zero - t_kill < watchdog_s + 0.25, f"zeroed after {t_zero - t_kill:.3f} s"
+        # Within the watchdog timeout, on the bridge's own clock: it trips on the first cycle
+        # after `timeout` without a command and reports the silence it measured. No command
+        # comes after the kill, so the trip is at most that long after it. (When the probe
+        # sees the zero adds the probe's own delays on a loaded VM: not the bridge's.)
+        assert spin(ros_executor, lambda: any(m.startswith("watchdog") for m in bridge_faults),
+                    5.0), f"the bridge reports no watchdog trip: {bridge_faults[-1:]}"
+        trip = next(m for m in bridge_faults if m.startswith("watchdog"))
+        silence_s = float(re.search(r"no command for ([0-9.]+) s", trip).group(1))
+        assert watchdog_s <= silence_s < watchdog_s + 0.25, trip
 
         # tripped: the plant advances one period per wall-clock cycle at the configured rate
         # (stamps count the cycles, whatever the probe missed), and the torque stays zero
