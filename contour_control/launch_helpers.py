@@ -8,14 +8,13 @@ launch packages are not installable in CI).
 from __future__ import annotations
 
 from launch.actions import EmitEvent, RegisterEventHandler
-from launch.conditions import Condition
 from launch.events import matches_action
 from launch_ros.actions import LifecycleNode
 from launch_ros.event_handlers import OnStateTransition
 from launch_ros.events.lifecycle import ChangeState
 from lifecycle_msgs.msg import Transition
 
-from launch import Action
+from launch import Action, Condition
 
 
 def configure_then_activate(node: LifecycleNode, condition: Condition | None = None

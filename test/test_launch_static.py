@@ -24,6 +24,19 @@ ALLOWED_IMPORTS = {"launch", "launch_ros", "lifecycle_msgs"}
 HELPER_MODULE = "contour_control.launch_helpers"
 HELPER = REPO / "contour_control" / "launch_helpers.py"
 NODE_ACTIONS = {"Node", "LifecycleNode"}
+LAUNCH_API = {
+    "launch": {"Action", "Condition", "LaunchDescription"},
+    "launch.actions": {"DeclareLaunchArgument", "EmitEvent", "RegisterEventHandler"},
+    "launch.conditions": {"IfCondition", "UnlessCondition"},
+    "launch.events": {"matches_action"},
+    "launch.substitutions": {"LaunchConfiguration", "PathJoinSubstitution"},
+    "launch_ros.actions": {"LifecycleNode", "Node"},
+    "launch_ros.event_handlers": {"OnStateTransition"},
+    "launch_ros.events.lifecycle": {"ChangeState"},
+    "launch_ros.substitutions": {"FindPackageShare"},
+}
+"""Where each launch API name we use lives (the packages' __init__ exports, ROS 2 Jazzy):
+a name imported from the wrong module only fails on the rig, so it is checked here."""
 SPLIT_NODES = {"planner_node", "controller_node", "bridge_node"}
 
 
@@ -75,6 +88,22 @@ def _check_imports(tree: ast.Module, allowed_modules: set[str]) -> list[ast.Impo
             for alias in node.names:
                 assert alias.name.split(".")[0] in ALLOWED_IMPORTS, alias.name
     return ours
+
+
+@pytest.mark.parametrize("path", [*LAUNCH_FILES, HELPER], ids=lambda p: p.name)
+def test_launch_api_names_come_from_their_modules(path: Path) -> None:
+    for node in ast.walk(_tree(path)):
+        if isinstance(node, ast.ImportFrom) and node.module.split(".")[0] in {"launch",
+                                                                             "launch_ros"}:
+            for alias in node.names:
+                assert alias.name in LAUNCH_API.get(node.module, set()), (
+                    f"{path.name}: {alias.name} is not exported by {node.module}")
+
+
+def test_lifecycle_msgs_names_exist() -> None:
+    from lifecycle_msgs.msg import Transition  # installed here (a message package)
+
+    assert Transition.TRANSITION_CONFIGURE != Transition.TRANSITION_ACTIVATE
 
 
 def _functions(tree: ast.Module) -> dict[str, ast.FunctionDef]:
