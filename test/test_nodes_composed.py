@@ -92,3 +92,21 @@ def test_composed_node_runs_monitors_takes_gains_and_stops_at_zero_torque(
     cycles = loop.stats.cycles
     time.sleep(0.05)
     assert loop.stats.cycles == cycles
+
+
+def test_composed_node_rejects_a_file_value_of_the_wrong_type(
+        rclpy_context: Any, tmp_path: Any, ros_helpers: Any) -> None:
+    """controller_node refuses `ccc.kp: 5000` (an integer for a double) at start-up: so must
+    composed_node, which declares the same parameters from its config file (rclpy would
+    otherwise type the parameter as an integer and reject every later double set)."""
+    import pytest
+    from rclpy.parameter import Parameter
+
+    from contour_control.nodes.composed_node import ComposedNode
+    from contour_control.params import ConfigError
+
+    bad = tmp_path / "int_gain.yaml"
+    bad.write_text(ros_helpers.SIM_1KHZ.read_text().replace("kp: 5000.0", "kp: 5000"))
+    with pytest.raises(ConfigError, match=r"ccc\.kp"):
+        ComposedNode(context=rclpy_context,
+                     parameter_overrides=[Parameter("config_file", value=str(bad))])

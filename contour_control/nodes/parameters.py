@@ -184,6 +184,21 @@ def _type_of(value: Any) -> str:
     raise TypeError(f"no ROS parameter type for {value!r}")
 
 
+def matches_type(spec_type: str, value: Any) -> bool:
+    """Whether a plain (YAML) value has the ROS parameter type ``spec_type`` as rclpy sees it
+    (a double must be written 1.0, not 1; arrays are non-empty and of one type)."""
+    scalar = {
+        DOUBLE: lambda v: isinstance(v, float),
+        INTEGER: lambda v: isinstance(v, int) and not isinstance(v, bool),
+        BOOL: lambda v: isinstance(v, bool),
+        STRING: lambda v: isinstance(v, str),
+    }
+    if spec_type.endswith("_array"):
+        inner = scalar[spec_type.removesuffix("_array")]
+        return isinstance(value, (list, tuple)) and bool(value) and all(inner(v) for v in value)
+    return scalar[spec_type](value)
+
+
 def specs_from_dataclass(prefix: str, cls: type, read_only: bool = True) -> list[ParamSpec]:
     """Optional specs for every field of a config dataclass, typed from its defaults."""
     out = []

@@ -12,6 +12,7 @@ import rclpy.logging
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -97,7 +98,8 @@ def run_node(factory: Callable[[], NodeT], name: str, args: list[str] | None = N
     Returns
     -------
     int
-        0 after Ctrl-C / external shutdown, 1 on invalid parameters or a failed ``start``.
+        0 after Ctrl-C / external shutdown (also when the shutdown races the executor's
+        wait set), 1 on invalid parameters or a failed ``start``.
     """
     rclpy.init(args=args)
     node: NodeT | None = None
@@ -113,6 +115,12 @@ def run_node(factory: Callable[[], NodeT], name: str, args: list[str] | None = N
         code = 1
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # Ctrl-C's shutdown can land between the executor's context check and its wait-set
+        # creation ("the given context is not valid"): a shutdown, not an error. Anything
+        # else is.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             if finish is not None:
@@ -143,7 +151,10 @@ def declare(node: Node, specs: Iterable[ParamSpec], source: str,
             if spec.default is not None:
                 node.declare_parameter(spec.name, spec.default, descriptor(spec))
             elif spec.name in from_file:
-                node.declare_parameter(spec.name, from_file[spec.name], descriptor(spec))
+                value = from_file[spec.name]
+                if not schema.matches_type(spec.type, value):
+                    raise ConfigError(source, spec.name, f"expected a {spec.type}, got {value!r}")
+                node.declare_parameter(spec.name, value, descriptor(spec))
             else:
                 node.declare_parameter(spec.name, ros_type, descriptor(spec))
         except InvalidParameterTypeException as exc:

@@ -1,0 +1,77 @@
+"""rc.run_node, the main of every node executable: exit codes, the finish hook, and a
+Ctrl-C shutdown that races the executor (no traceback, exit 0)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+
+@pytest.fixture
+def run_node() -> Any:
+    import rclpy
+
+    from contour_control.nodes import ros_common as rc
+
+    yield rc.run_node
+    if rclpy.ok():
+        rclpy.shutdown()
+
+
+def test_config_error_and_failed_start_exit_1_and_finish_runs(run_node: Any) -> None:
+    from rclpy.node import Node
+
+    from contour_control.params import ConfigError
+
+    def bad() -> Node:
+        raise ConfigError("file.yaml", "arm.gravity_mps2", "expected a number")
+
+    assert run_node(bad, "bad_node", []) == 1
+    finished: list[str] = []
+    code = run_node(lambda: Node("refusing_node"), "refusing_node", [],
+                    start=lambda node: False, finish=lambda node: finished.append(node.get_name()))
+    assert code == 1 and finished == ["refusing_node"]
+
+
+def test_a_shutdown_racing_the_wait_set_is_a_clean_exit(run_node: Any) -> None:
+    """What rclpy raises when SIGINT's shutdown lands between the executor's context check
+    and its wait-set creation (seen as a bridge_node traceback on Ctrl-C)."""
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.node import Node
+
+    finished: list[bool] = []
+
+    def racing_shutdown() -> Node:
+        node = Node("racing_node")
+
+        def tick() -> None:
+            rclpy.shutdown()
+            raise _rclpy.RCLError("failed to initialize wait set: the given context is not "
+                                  "valid, either rcl_init() was not called or rcl_shutdown() "
+                                  "was called.")
+
+        node.create_timer(0.01, tick)
+        return node
+
+    assert run_node(racing_shutdown, "racing_node", [],
+                    finish=lambda node: finished.append(True)) == 0
+    assert finished == [True]
+
+
+def test_an_rcl_error_while_running_is_not_swallowed(run_node: Any) -> None:
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.node import Node
+
+    def failing() -> Node:
+        node = Node("failing_node")
+
+        def tick() -> None:
+            raise _rclpy.RCLError("a real middleware error")
+
+        node.create_timer(0.01, tick)
+        return node
+
+    with pytest.raises(_rclpy.RCLError, match="real middleware"):
+        run_node(failing, "failing_node", [])
