@@ -62,6 +62,12 @@ class BridgeNode(LifecycleNode):
         self._active = False
         self.invalid_samples = 0
         """Samples not published because the backend marked them not fresh."""
+        self.max_tick_gap_s = 0.0
+        """Longest wall time between two cycle ticks since activate [s]: how late the
+        watchdog can be checked (executor stalls, a publish blocking in the middleware)."""
+        self.max_publish_s = 0.0
+        """Longest time one state (+ /clock) publish took [s]."""
+        self._last_tick = 0.0
         self.configure_error = ""
         self.state_pub = None
         self.clock_pub = None
@@ -107,6 +113,8 @@ class BridgeNode(LifecycleNode):
             shutdown_safe(self.bridge)
             return TransitionCallbackReturn.FAILURE
         self._active = True
+        self.max_tick_gap_s = self.max_publish_s = 0.0
+        self._last_tick = self._now()
         self._publish(sample)
         self._timer = self.create_timer(self.config.period_s, self._on_tick)
         return result
@@ -176,10 +184,13 @@ class BridgeNode(LifecycleNode):
     def _on_tick(self) -> None:
         if self.sequencer is None:
             return
+        now = self._now()
+        self.max_tick_gap_s = max(self.max_tick_gap_s, now - self._last_tick)
+        self._last_tick = now
         if isinstance(self.sequencer, LockstepSequencer):
-            sample, _ = self.sequencer.on_tick(self._now())
+            sample, _ = self.sequencer.on_tick(now)
         else:
-            sample = self.sequencer.on_tick(self._now())
+            sample = self.sequencer.on_tick(now)
         if sample is not None:
             self._publish(sample)
 
@@ -191,6 +202,7 @@ class BridgeNode(LifecycleNode):
         if not sample.valid:
             self.invalid_samples += 1
             return
+        t_start = self._now()
         msg = self._state_msg
         if self.config.mode == "lockstep":
             stamp = rclpy.time.Time(nanoseconds=time_ns(sample.t)).to_msg()
@@ -203,11 +215,14 @@ class BridgeNode(LifecycleNode):
         msg.velocity = [float(sample.velocity_rad_s[0]), float(sample.velocity_rad_s[1])]
         msg.effort = [float(sample.effort_nm[0]), float(sample.effort_nm[1])]
         self.state_pub.publish(msg)
+        self.max_publish_s = max(self.max_publish_s, self._now() - t_start)
 
     def _publish_diagnostics(self) -> None:
         state = self._state_machine.current_state[1] if hasattr(self, "_state_machine") else ""
         values: dict[str, Any] = {"lifecycle_state": state,
-                                  "invalid_samples_not_published": self.invalid_samples}
+                                  "invalid_samples_not_published": self.invalid_samples,
+                                  "max_tick_gap_s": self.max_tick_gap_s,
+                                  "max_publish_s": self.max_publish_s}
         level, message = rc.OK, state
         if self.configure_error:
             level, message = rc.ERROR, f"configure failed: {self.configure_error}"

@@ -104,21 +104,23 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
         QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     probe.create_subscription(Float64MultiArray, "/controller_node/contour_error",
                               lambda m: contour.append(m.data[0]), rc.MONITOR_QOS)
-    bridge_faults: list[str] = []
+    bridge_diagnostics: list[tuple[str, dict[str, str]]] = []
     probe.create_subscription(
         DiagnosticArray, "/diagnostics",
-        lambda m: bridge_faults.extend(st.message for st in m.status
-                                       if st.name.startswith("bridge_node")), 100)
+        lambda m: bridge_diagnostics.extend(
+            (st.message, {kv.key: kv.value for kv in st.values}) for st in m.status
+            if st.name.startswith("bridge_node")), 100)
 
     procs: list[subprocess.Popen] = []
     try:
         procs.append(_start("planner_node", ros_subprocess_env))
+        # the bridge first: activated without a controller it offers state 0 (again every
+        # half timeout) at zero torque and waits; the probe is matched before the loop runs
+        procs.append(_start("bridge_node", ros_subprocess_env, pre=("--autostart",)))
+        assert spin(ros_executor, lambda: bool(states), 30.0), "bridge_node did not start"
+        assert all(ns == 0 for _, ns, _, _ in states), "the bridge stepped without commands"
         controller = _start("controller_node", ros_subprocess_env, "-p", "use_sim_time:=true")
         procs.append(controller)
-        # the controller is up (it publishes commands) before the bridge activates
-        assert spin(ros_executor, lambda: probe.count_publishers(
-            "/effort_controller/commands") >= 1, 30.0), "controller_node did not start"
-        procs.append(_start("bridge_node", ros_subprocess_env, pre=("--autostart",)))
 
         def steps_seen() -> int:
             return max((ns for _, ns, _, _ in states), default=0) // 1_000_000
@@ -129,10 +131,15 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
 
         # every state seen is contour-sim's sampled run at its stamp: no step lost, shifted
         # or repeated with another command, however DDS delivered
+        horizon = len(reference.q) - 1
+        compared = 0
         for _, ns, position, _ in closed_loop:
             assert ns % 1_000_000 == 0, f"stamp {ns} ns is off the 1 ms grid"
             k = ns // 1_000_000
-            np.testing.assert_allclose(position, reference.q[k], rtol=1e-9, atol=1e-12)
+            if k <= horizon:
+                np.testing.assert_allclose(position, reference.q[k], rtol=1e-9, atol=1e-12)
+                compared += 1
+        assert compared >= LOCKSTEP_STEPS // 2, f"only {compared} states seen to compare"
         assert any(abs(e) > 0.0 for *_, eff in closed_loop for e in eff), "no torque applied"
         assert contour, "no contour error published"
         assert all(np.isfinite(contour))
@@ -153,11 +160,15 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
         # after `timeout` without a command and reports the silence it measured. No command
         # comes after the kill, so the trip is at most that long after it. (When the probe
         # sees the zero adds the probe's own delays on a loaded VM: not the bridge's.)
-        assert spin(ros_executor, lambda: any(m.startswith("watchdog") for m in bridge_faults),
-                    5.0), f"the bridge reports no watchdog trip: {bridge_faults[-1:]}"
-        trip = next(m for m in bridge_faults if m.startswith("watchdog"))
+        def trips() -> list[tuple[str, dict[str, str]]]:
+            return [(m, v) for m, v in bridge_diagnostics if m.startswith("watchdog")]
+
+        assert spin(ros_executor, lambda: bool(trips()), 5.0), \
+            f"the bridge reports no watchdog trip: {bridge_diagnostics[-1:]}"
+        trip, values = trips()[0]
         silence_s = float(re.search(r"no command for ([0-9.]+) s", trip).group(1))
-        assert watchdog_s <= silence_s < watchdog_s + 0.25, trip
+        stalls = {k: values.get(k) for k in ("max_tick_gap_s", "max_publish_s")}
+        assert watchdog_s <= silence_s < watchdog_s + 0.25, f"{trip}; bridge {stalls}"
 
         # tripped: the plant advances one period per wall-clock cycle at the configured rate
         # (stamps count the cycles, whatever the probe missed), and the torque stays zero
