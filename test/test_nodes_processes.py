@@ -141,9 +141,11 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
                 compared += 1
         assert compared >= LOCKSTEP_STEPS // 2, f"only {compared} states seen to compare"
         assert any(abs(e) > 0.0 for *_, eff in closed_loop for e in eff), "no torque applied"
-        assert contour, "no contour error published"
+        # ~/contour_error reaches the probe once it has matched that publisher (discovery
+        # may lag behind a fast lockstep start); the loop runs on meanwhile
+        assert spin(ros_executor, lambda: bool(contour), 10.0), "no contour error published"
         assert all(np.isfinite(contour))
-        assert not all(eff == [0.0, 0.0] for *_, eff in closed_loop[-20:]), \
+        assert not all(eff == [0.0, 0.0] for *_, eff in states[-20:]), \
             "torque zeroed before the controller was killed (watchdog tripped early?)"
 
         # kill the controller: the bridge must apply zero torque within its watchdog
