@@ -117,6 +117,23 @@ def test_control_core_waits_for_reference_and_anchors_time(config, table) -> Non
     assert core.step(5.001, (0.3, 0.3), (0.0, 0.0)).t_ref == pytest.approx(0.001)
 
 
+def test_control_core_restarts_when_the_state_time_goes_back(config, table) -> None:
+    _, decoded = table
+    fresh = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
+    fresh.set_reference(decoded)
+    first = fresh.step(0.0, (0.3, 0.3), (0.0, 0.0))
+    core = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
+    core.set_reference(decoded)
+    for k in range(200):  # a run whose adaptive estimate has moved
+        core.step(k * 0.001, (0.3 + 0.001 * k, 0.3), (0.5, 0.0))
+    assert core.controller.state != fresh.controller.state
+    restarted = core.step(0.0, (0.3, 0.3), (0.0, 0.0))  # the bridge restarted at t = 0
+    assert core.counters.time_restarts == 1
+    assert restarted.t_ref == 0.0
+    assert restarted.tau == first.tau and restarted.adaptive == first.adaptive
+    assert core.step(0.001, (0.3, 0.3), (0.0, 0.0)).t_ref == pytest.approx(0.001)
+
+
 def test_control_core_matches_the_controller_and_keeps_state_on_new_gains(config, table
                                                                          ) -> None:
     samples, decoded = table

@@ -45,6 +45,7 @@ class CoreCounters:
     gain_updates: int = 0
     reference_updates: int = 0
     repeated_states: int = 0
+    time_restarts: int = 0
 
 
 class ControlCore:
@@ -101,8 +102,11 @@ class ControlCore:
         """Torque for the state sampled at ``stamp_s``; None without a reference.
 
         A repeated stamp (a lockstep bridge offering the same state again) returns the
-        previous output without stepping the controller again. A non-finite torque (never
-        expected) is replaced by zero and counted.
+        previous output without stepping the controller again. A stamp older than the last
+        one stepped means the state's time base restarted (a bridge restarted or a new
+        lockstep run from t = 0): the reference restarts at this state and the controller is
+        reset, as for a new reference, and ``time_restarts`` counts it. A non-finite torque
+        (never expected) is replaced by zero and counted.
         """
         table = self.reference
         if table is None:
@@ -111,6 +115,10 @@ class ControlCore:
         if self.is_repeat(stamp_s):
             self.counters.repeated_states += 1
             return self._last_out
+        if self._last_stamp is not None and stamp_s < self._last_stamp:
+            self.counters.time_restarts += 1
+            self.controller.reset()
+            self.t_anchor = None
         if self.t_anchor is None:
             self.t_anchor = stamp_s
         t = stamp_s - self.t_anchor

@@ -165,6 +165,7 @@ class ControllerNode(Node):
             "non_finite_torque": c.non_finite_torque,
             "gain_updates": c.gain_updates,
             "reference_updates": c.reference_updates,
+            "time_restarts": c.time_restarts,
             "reference_rejected": self.reference_errors,
             "timer_ticks_without_new_state": self.stale_ticks,
         }
