@@ -114,12 +114,17 @@ bridge_node:
         missed_feedback_limit: 3                # SYNC periods without feedback -> fault
         enable_max_cycles: 200                  # CiA 402 state machine steps to enable
         sdo_timeout_s: 0.5
+        # loss of the master (docs/hardware.md "Loss of the host"): the cycle beats as node
+        # 127; each drive gets 0x1016 = (127 << 16) | 100 ms and 0x6007 = 3 (quick stop)
+        master_node_id: 127                     # must differ from node_ids
+        heartbeat_timeout_s: 0.1                # drive's consumer time: 2 x command_timeout_s
+        comm_loss_action: quick_stop            # quick_stop (3) | disable_voltage (2) | fault (1)
       serial:                                   # bridge:=serial (motion card)
         port: /dev/ttyACM0                      # any pyserial URL
         baudrate: 1000000                       # >= 1 Mbaud for 1 kHz (docs/hardware.md)
         response_timeout_s: 0.01
         missed_feedback_limit: 3
-        card_watchdog_cycles: 20                # the card zeroes torque after 20 SYNCs
+        card_watchdog_ms: 100                   # card's own clock: no TORQUE for 100 ms -> off
         enable_timeout_s: 0.5
       sim:                                      # bridge:=sim: the rig's simulated stand-in
         substeps: 10                            # RK4 sub-steps of 1e-4 s = integration_step_s

@@ -14,6 +14,7 @@ from canopen.objectdictionary import (
     UNSIGNED8,
     UNSIGNED16,
     UNSIGNED32,
+    ODArray,
     ODRecord,
     ODVariable,
 )
@@ -30,11 +31,21 @@ MAX_TORQUE = 0x6072
 RATED_TORQUE = 0x6076
 TORQUE_ACTUAL = 0x6077
 SUPPORTED_MODES = 0x6502
+CONSUMER_HEARTBEAT = 0x1016
+"""Consumer heartbeat time, sub 1: ``(producer node id << 16) | time_ms`` (0: not monitored)."""
+ABORT_CONNECTION = 0x6007
+"""Abort connection option code: the drive's reaction to a lost master (heartbeat timeout):
+0 none, 1 fault, 2 disable voltage, 3 quick stop; negative: manufacturer-specific."""
 
 SYNC_COB_ID = 0x080
 EMCY_BASE = 0x080
 TPDO_BASE = (0x180, 0x280)
 RPDO_BASE = (0x200,)
+HEARTBEAT_BASE = 0x700
+NMT_OPERATIONAL = 0x05
+"""NMT state byte of a heartbeat from a node in OPERATIONAL."""
+EMCY_HEARTBEAT = 0x8130
+"""EMCY error code: life guard error or heartbeat error (CiA 301)."""
 
 #: PDO mapping (object index, bits) used when ``backend.can.configure_pdos`` is true.
 RPDO_MAP = {1: ((CONTROLWORD, 16), (TARGET_TORQUE, 16))}
@@ -110,10 +121,16 @@ def object_dictionary(node_id: int, rated_torque_mnm: int = 10000,
     od.add_object(_var("Device type", 0x1000, UNSIGNED32, "ro", 0x00020192))
     od.add_object(_var("Error register", 0x1001, UNSIGNED8, "ro"))
     od.add_object(_var("Producer heartbeat time", 0x1017, UNSIGNED16, "rw"))
+    consumer = ODArray("Consumer heartbeat time", CONSUMER_HEARTBEAT)
+    consumer.add_member(_var("Highest sub-index", CONSUMER_HEARTBEAT, UNSIGNED8, "const", 1, 0))
+    consumer.add_member(_var("Consumer heartbeat time 1", CONSUMER_HEARTBEAT, UNSIGNED32, "rw",
+                             0, 1))
+    od.add_object(consumer)
     for n, entries in RPDO_MAP.items():
         _pdo_records(od, 0x1400 + n - 1, 0x1600 + n - 1, n, RPDO_BASE[n - 1] + node_id, entries)
     for n, entries in TPDO_MAP.items():
         _pdo_records(od, 0x1800 + n - 1, 0x1A00 + n - 1, n, TPDO_BASE[n - 1] + node_id, entries)
+    od.add_object(_var("Abort connection option code", ABORT_CONNECTION, INTEGER16, "rw"))
     od.add_object(_var("Controlword", CONTROLWORD, UNSIGNED16, "rw", mappable=True))
     od.add_object(_var("Statusword", STATUSWORD, UNSIGNED16, "ro", mappable=True))
     od.add_object(_var("Modes of operation", MODES_OF_OPERATION, INTEGER8, "rw", mappable=True))

@@ -33,6 +33,12 @@ MODES = ("lockstep", "free_run")
 CAN_OP_MODES = ("cst", "pt")
 #: CiA 402 modes of operation (0x6060) for the ``backend.can.op_mode`` names.
 CAN_OP_MODE_CODES = {"cst": 10, "pt": 4}
+#: CiA 402 abort connection option codes (0x6007) for ``backend.can.comm_loss_action``.
+COMM_LOSS_ACTION_CODES = {"fault": 1, "disable_voltage": 2, "quick_stop": 3}
+COMM_LOSS_ACTIONS = tuple(COMM_LOSS_ACTION_CODES)
+#: A device-side timeout (card watchdog, drive heartbeat consumer) spans at least this many
+#: control periods, so that a healthy cycle never trips it.
+MIN_DEVICE_TIMEOUT_PERIODS = 10
 
 __all__ = [
     "BACKEND_TYPES",
@@ -101,7 +107,14 @@ class SimConfig:
 
 @dataclass(frozen=True, slots=True)
 class CanConfig:
-    """CANopen CiA 402 drives (``backend.can``); one entry per joint where it is a list."""
+    """CANopen CiA 402 drives (``backend.can``); one entry per joint where it is a list.
+
+    ``master_node_id``, ``heartbeat_timeout_s`` and ``comm_loss_action`` set up the drives'
+    reaction to a lost master: the backend produces a heartbeat (COB-ID 0x700 +
+    ``master_node_id``) from its cycle and writes each drive's consumer heartbeat time
+    (0x1016 sub 1) and abort connection option code (0x6007, see
+    :data:`COMM_LOSS_ACTION_CODES`).
+    """
 
     interface: str = "socketcan"
     channels: tuple[str, str] = ("can0", "can0")
@@ -113,17 +126,29 @@ class CanConfig:
     missed_feedback_limit: int = 3
     enable_max_cycles: int = 200
     sdo_timeout_s: float = 0.5
+    master_node_id: int = 127
+    heartbeat_timeout_s: float = 0.1
+    comm_loss_action: str = "quick_stop"
+
+    @property
+    def heartbeat_timeout_ms(self) -> int:
+        """The drives' consumer heartbeat time as written to 0x1016 [ms]."""
+        return round(self.heartbeat_timeout_s * 1000.0)
 
 
 @dataclass(frozen=True, slots=True)
 class SerialConfig:
-    """Motion card behind a serial link (``backend.serial``)."""
+    """Motion card behind a serial link (``backend.serial``).
+
+    ``card_watchdog_ms`` is sent in ENABLE: the card removes torque by itself when no TORQUE
+    frame has arrived for that long on its own clock, whether SYNCs arrive or not.
+    """
 
     port: str = "/dev/ttyACM0"
     baudrate: int = 1_000_000
     response_timeout_s: float = 0.01
     missed_feedback_limit: int = 3
-    card_watchdog_cycles: int = 20
+    card_watchdog_ms: int = 100
     enable_timeout_s: float = 0.5
 
 
@@ -206,13 +231,16 @@ EXAMPLE_SECTION: dict[str, Any] = {
             "missed_feedback_limit": 3,
             "enable_max_cycles": 200,
             "sdo_timeout_s": 0.5,
+            "master_node_id": 127,
+            "heartbeat_timeout_s": 0.1,
+            "comm_loss_action": "quick_stop",
         },
         "serial": {
             "port": "/dev/ttyACM0",
             "baudrate": 1000000,
             "response_timeout_s": 0.01,
             "missed_feedback_limit": 3,
-            "card_watchdog_cycles": 20,
+            "card_watchdog_ms": 100,
             "enable_timeout_s": 0.5,
         },
     },
@@ -366,7 +394,22 @@ def _load_can(sec: Section) -> CanConfig:
                                    _int, 1),
         enable_max_cycles=_opt(sec, "enable_max_cycles", d.enable_max_cycles, _int, 1),
         sdo_timeout_s=_opt(sec, "sdo_timeout_s", d.sdo_timeout_s, _real, positive=True),
+        master_node_id=_opt(sec, "master_node_id", d.master_node_id, _int, 1),
+        heartbeat_timeout_s=_opt(sec, "heartbeat_timeout_s", d.heartbeat_timeout_s, _real,
+                                 positive=True),
+        comm_loss_action=_opt(sec, "comm_loss_action", d.comm_loss_action, _choice,
+                              COMM_LOSS_ACTIONS),
     )
+    if cfg.master_node_id > 127:
+        raise sec.error("master_node_id",
+                        f"must be a CANopen node id 1..127, got {cfg.master_node_id}")
+    if cfg.master_node_id in cfg.node_ids:
+        raise sec.error("master_node_id", f"{cfg.master_node_id} is a drive's node id; the "
+                        "master's heartbeat (0x700 + id) needs an id of its own")
+    ms = cfg.heartbeat_timeout_s * 1000.0
+    if abs(ms - round(ms)) > 1e-6 or not 1 <= round(ms) <= 65535:
+        raise sec.error("heartbeat_timeout_s", "must be a whole number of milliseconds from "
+                        f"0.001 to 65.535 s (0x1016 holds u16 ms), got {cfg.heartbeat_timeout_s}")
     if cfg.interface == "udp_multicast":
         raise sec.error("interface", "udp_multicast leaves the machine; use socketcan or virtual")
     sec.check_unknown()
@@ -382,11 +425,12 @@ def _load_serial(sec: Section) -> SerialConfig:
                                 positive=True),
         missed_feedback_limit=_opt(sec, "missed_feedback_limit", d.missed_feedback_limit,
                                    _int, 1),
-        card_watchdog_cycles=_opt(sec, "card_watchdog_cycles", d.card_watchdog_cycles, _int, 1),
+        card_watchdog_ms=_opt(sec, "card_watchdog_ms", d.card_watchdog_ms, _int, 1),
         enable_timeout_s=_opt(sec, "enable_timeout_s", d.enable_timeout_s, _real, positive=True),
     )
-    if cfg.card_watchdog_cycles > 65535:
-        raise sec.error("card_watchdog_cycles", "must fit 16 bits (<= 65535)")
+    if cfg.card_watchdog_ms > 65535:
+        raise sec.error("card_watchdog_ms", "must fit the u16 of ENABLE (<= 65535 ms), "
+                        f"got {cfg.card_watchdog_ms}")
     sec.check_unknown()
     return cfg
 
@@ -450,7 +494,24 @@ def load_bridge_config(section: Mapping[str, Any], source: str) -> BridgeConfig:
     cfg = BridgeConfig(source, arm, plant, **kw)
     if not math.isfinite(cfg.period_s):
         raise ConfigError(source, "backend.rate_hz", "must give a finite period")
+    _check_device_timeout(cfg)
     return cfg
+
+
+def _check_device_timeout(cfg: BridgeConfig) -> None:
+    """The selected backend's device-side timeout must span
+    :data:`MIN_DEVICE_TIMEOUT_PERIODS` control periods."""
+    if cfg.backend_type == "serial":
+        key, timeout_s = "backend.serial.card_watchdog_ms", cfg.serial.card_watchdog_ms * 1e-3
+    elif cfg.backend_type == "can":
+        key, timeout_s = "backend.can.heartbeat_timeout_s", cfg.can.heartbeat_timeout_s
+    else:
+        return
+    floor_s = MIN_DEVICE_TIMEOUT_PERIODS * cfg.period_s
+    if timeout_s < floor_s - 1e-12:
+        raise ConfigError(cfg.source, key, f"must span at least {MIN_DEVICE_TIMEOUT_PERIODS} "
+                          f"control periods ({floor_s * 1e3:g} ms at backend.rate_hz "
+                          f"{cfg.rate_hz:g}), got {timeout_s * 1e3:g} ms")
 
 
 def load_bridge_file(path: str | Path) -> BridgeConfig:

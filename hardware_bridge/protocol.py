@@ -86,7 +86,8 @@ def scalings(drive: DriveConfig) -> tuple[JointScaling, JointScaling]:
 # --- serial motion-card protocol --------------------------------------------------------
 
 MSG_ENABLE = 0x01
-"""host -> card: power the axes with zero torque; payload watchdog_cycles:u16."""
+"""host -> card: power the axes with zero torque; payload watchdog_ms:u16, the card's
+TORQUE timeout on its own clock (docs/hardware.md)."""
 MSG_DISABLE = 0x02
 """host -> card: zero torque, power off."""
 MSG_TORQUE = 0x03

@@ -44,6 +44,16 @@ def test_example_section_loads_and_dotted_keys_are_equivalent():
     (("safety", "torque_limit_nm"), [1.0], "safety.torque_limit_nm"),
     (("safety", "position_max_rad"), [-5.0, 3.0], "safety.position_max_rad[0]"),
     (("backend", "serial", "port"), "", "backend.serial.port"),
+    (("backend", "serial", "card_watchdog_ms"), 0, "backend.serial.card_watchdog_ms"),
+    (("backend", "serial", "card_watchdog_ms"), 70000, "backend.serial.card_watchdog_ms"),
+    (("backend", "serial", "card_watchdog_ms"), 0.1, "backend.serial.card_watchdog_ms"),
+    (("backend", "serial", "card_watchdog_cycles"), 20, "backend.serial.card_watchdog_cycles"),
+    (("backend", "can", "master_node_id"), 2, "backend.can.master_node_id"),
+    (("backend", "can", "master_node_id"), 128, "backend.can.master_node_id"),
+    (("backend", "can", "heartbeat_timeout_s"), 0.0, "backend.can.heartbeat_timeout_s"),
+    (("backend", "can", "heartbeat_timeout_s"), 0.1005, "backend.can.heartbeat_timeout_s"),
+    (("backend", "can", "heartbeat_timeout_s"), 70.0, "backend.can.heartbeat_timeout_s"),
+    (("backend", "can", "comm_loss_action"), "none", "backend.can.comm_loss_action"),
 ])
 def test_errors_name_the_dotted_key(path, value, key):
     sec = copy.deepcopy(EXAMPLE_SECTION)
@@ -54,6 +64,20 @@ def test_errors_name_the_dotted_key(path, value, key):
     with pytest.raises(ConfigError) as info:
         load_bridge_config(sec, "rig.yaml")
     assert info.value.key == key and str(info.value).startswith("rig.yaml: ")
+
+
+@pytest.mark.parametrize(("kind", "key", "value"), [
+    ("serial", "card_watchdog_ms", 9), ("can", "heartbeat_timeout_s", 0.009)])
+def test_device_timeouts_span_ten_periods_of_the_selected_backend(kind, key, value):
+    sec = copy.deepcopy(EXAMPLE_SECTION)
+    sec["backend"][kind][key] = value
+    load_bridge_config(sec, "rig.yaml")  # another backend selected: not its concern
+    sec["backend"]["type"] = kind
+    with pytest.raises(ConfigError, match="at least 10 control periods") as info:
+        load_bridge_config(sec, "rig.yaml")
+    assert info.value.key == f"backend.{kind}.{key}"
+    sec["backend"][kind][key] = value + (1 if kind == "serial" else 0.001)
+    load_bridge_config(sec, "rig.yaml")  # 10 periods at 1 kHz pass
 
 
 def test_missing_plant_section_is_named():

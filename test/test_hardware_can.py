@@ -13,14 +13,44 @@ import pytest
 from contour_control.model.two_link import gravity
 from hardware_bridge import Bridge, SafetyLayer, load_bridge_config
 from hardware_bridge.backends.base import BackendError
-from hardware_bridge.backends.can_backend import CanBackend, default_bus_factory
+from hardware_bridge.backends.can_backend import (
+    CanBackend,
+    default_bus_factory,
+    heartbeat_every_cycles,
+)
 from hardware_bridge.config import EXAMPLE_SECTION
 from hardware_bridge.simulators.cia402 import DrivePairSimulator
 
 _channels = itertools.count()
+HEARTBEAT_S = 0.2
 
 
-def can_config(split_buses=False, **safety):
+class StepClock:
+    """The drives' clock, stepped by the test (a monotonic time source)."""
+
+    def __init__(self) -> None:
+        self.t = 1000.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def wait_for(predicate, timeout_s=5.0):
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.001)
+    return True
+
+
+def sim_checks_after_now(sim):
+    """Wait for two more monitor passes: the second read the clock after this call began."""
+    n = sim.watch_checks
+    assert wait_for(lambda: sim.watch_checks >= n + 2)
+
+
+def can_config(split_buses=False, can=None, **safety):
     n = next(_channels)
     sec = copy.deepcopy(EXAMPLE_SECTION)
     sec["uncertainty"]["scale"] = 0.0
@@ -30,16 +60,19 @@ def can_config(split_buses=False, **safety):
     sec["backend"]["can"].update(
         interface="virtual",
         channels=[f"test{n}a", f"test{n}b" if split_buses else f"test{n}a"],
-        response_timeout_s=0.2, missed_feedback_limit=3,
+        response_timeout_s=0.2, missed_feedback_limit=3, heartbeat_timeout_s=HEARTBEAT_S,
     )
+    sec["backend"]["can"].update(can or {})
     sec["safety"].update(safety)
     return load_bridge_config(sec, "test")
 
 
 class Rig:
-    """Drive simulator + CAN backend behind the safety layer, with the master's buses kept."""
+    """Drive simulator + CAN backend behind the safety layer, with the master's buses kept.
+    The drives run on a step clock (``clock``): their heartbeat monitor fires only when a
+    test steps it, never because a loaded machine stalled the test."""
 
-    def __init__(self, cfg):
+    def __init__(self, cfg, clock=None):
         self.buses = []
 
         def factory(interface, channel, bitrate):
@@ -47,7 +80,8 @@ class Rig:
             self.buses.append(bus)
             return bus
 
-        self.sim = DrivePairSimulator(cfg, comm_timeout_s=0.5).start()
+        self.clock = StepClock() if clock is None else clock
+        self.sim = DrivePairSimulator(cfg, clock=self.clock).start()
         self.backend = CanBackend(cfg, bus_factory=factory)
         self.bridge = Bridge(self.backend, SafetyLayer(cfg.safety, cfg.arm))
         self.cfg = cfg
@@ -154,11 +188,11 @@ def test_bus_off_on_send(rig):
     assert rig.backend.counters.bus_errors >= 1
     assert rig.bridge.fault.startswith("can: bus error")
     assert not rig.backend.enabled
-    # The drives lose SYNC and fall back to their own safe state within comm_timeout_s.
-    deadline = time.monotonic() + 3.0
-    while any(d.enabled for d in rig.sim.drives) and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert [d.state for d in rig.sim.drives] == ["FAULT", "FAULT"]
+    # No more master heartbeats: the drives quick-stop by themselves after their consumer
+    # time (0x1016) on their own clock.
+    rig.clock.t += HEARTBEAT_S + 0.01
+    assert wait_for(lambda: not any(d.enabled for d in rig.sim.drives))
+    assert [d.state for d in rig.sim.drives] == ["QUICK STOP ACTIVE"] * 2
     assert rig.sim.rig.command_nm == (0.0, 0.0)
 
 
@@ -208,3 +242,88 @@ def test_no_drive_answers():
     with pytest.raises(BackendError, match="does not answer SDO"):
         backend.open()
     assert backend.networks == {}
+
+
+ACTIONS = [("quick_stop", 3, "QUICK STOP ACTIVE"), ("disable_voltage", 2, "SWITCH ON DISABLED"),
+           ("fault", 1, "FAULT")]
+
+
+@pytest.mark.parametrize(("action", "code", "state"), ACTIONS)
+def test_configure_writes_the_loss_of_master_objects(action, code, state):
+    r = Rig(can_config(split_buses=True, can={"master_node_id": 100, "comm_loss_action": action,
+                                              "heartbeat_timeout_s": 0.25}))
+    try:
+        r.bridge.start(0.0)
+        for d in r.sim.drives:
+            assert d.node.sdo[0x1016][1].raw == (100 << 16) | 250
+            assert d.node.sdo[0x6007].raw == code
+            assert (d.heartbeat_producer, d.heartbeat_timeout_s) == (100, 0.25)
+    finally:
+        r.close()
+
+
+@pytest.mark.parametrize(("action", "code", "state"), ACTIONS)
+def test_drives_remove_torque_when_the_cycle_stops(action, code, state):
+    """While the backend cycles (the drives' clock advancing one period per cycle), the
+    heartbeat keeps the drives enabled; the beats come from the cycle, one every
+    heartbeat_every_cycles SYNCs and no others. When the cycle stops, each drive takes its
+    0x6007 action within the consumer time on its own clock (to the 1 ms the test steps past
+    it; on a real clock plus POLL_S), with zero torque; on resuming, the backend reports it."""
+    r = Rig(can_config(can={"comm_loss_action": action}))
+    try:
+        r.bridge.start(0.0)
+        every = heartbeat_every_cycles(r.cfg)
+        assert every == 20  # 0.2 s / 10 at 1 kHz
+        for _ in range(150):
+            r.clock.t += r.cfg.period_s
+            s = r.bridge.read()
+            r.bridge.submit(s.t, (2.0, 1.0))
+            r.bridge.apply(s.t)
+        assert r.bridge.fault is None and s.valid
+        for d in r.sim.drives:
+            assert d.enabled and d.comm_loss_at is None
+            assert d.heartbeats_received == (d.sync_count + every - 1) // every
+        beats = [d.heartbeats_received for d in r.sim.drives]
+        fed = [d.heartbeat_at for d in r.sim.drives]
+        last = max(fed)
+        # The cycle stops here (a stalled or dead bridge).
+        r.clock.t = last + HEARTBEAT_S - 1e-3
+        sim_checks_after_now(r.sim)
+        assert all(d.enabled for d in r.sim.drives)  # not early
+        assert r.sim.rig.command_nm != (0.0, 0.0)
+        r.clock.t = last + HEARTBEAT_S + 1e-3
+        assert wait_for(lambda: not any(d.enabled for d in r.sim.drives))
+        for d, t_fed in zip(r.sim.drives, fed):
+            assert d.state == state and d.comm_loss_state == state
+            assert d.comm_loss_at - t_fed <= HEARTBEAT_S + 1e-3 + 1e-9  # float steps
+            assert d.emcy_sent == 1
+        assert [d.heartbeats_received for d in r.sim.drives] == beats  # nothing beat meanwhile
+        assert r.sim.rig.command_nm == (0.0, 0.0) and not r.sim.rig.enabled
+        # The bridge's cycle resumes: the drives' EMCY / statusword latch the fault.
+        assert wait_for(lambda: r.backend.counters.emergencies >= 1)
+        loop(r, 2, command=(2.0, 1.0))
+        assert "lost the master's heartbeat (EMCY 0x8130)" in r.bridge.fault
+        assert r.backend.counters.drive_dropouts >= 1
+        assert not r.backend.enabled
+        assert [d.applied_permille[-1] for d in r.sim.drives] == [0, 0]
+    finally:
+        r.close()
+
+
+def test_heartbeat_monitor_on_the_default_clock():
+    """The same on the simulator's default (monotonic) clock, generous consumer time: the
+    drives leave OPERATION ENABLED after the cycle stops. Only that is asserted, not how
+    late (no timing asserts on a loaded machine); 2 s, so a stalled test thread does not trip
+    the drives before the cycle stops."""
+    cfg = can_config(can={"heartbeat_timeout_s": 2.0})
+    r = Rig(cfg, clock=time.monotonic)
+    try:
+        r.bridge.start(0.0)
+        loop(r, 20, command=(2.0, 1.0))
+        stopped = time.monotonic()
+        assert wait_for(lambda: not any(d.enabled for d in r.sim.drives), timeout_s=30.0)
+        assert [d.state for d in r.sim.drives] == ["QUICK STOP ACTIVE"] * 2
+        assert all(d.comm_loss_at > stopped for d in r.sim.drives)
+        assert r.sim.rig.command_nm == (0.0, 0.0)
+    finally:
+        r.close()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import time
 
 import pytest
 
@@ -15,22 +16,54 @@ from hardware_bridge.config import EXAMPLE_SECTION
 from hardware_bridge.protocol import MSG_TORQUE, PAYLOADS, STATUS_RX_ERROR, encode_frame
 from hardware_bridge.simulators.motion_card import MotionCardSimulator
 
+WATCHDOG_MS = 100
 
-def serial_config(**safety):
+
+class StepClock:
+    """The card's clock, stepped by the test (a monotonic time source)."""
+
+    def __init__(self) -> None:
+        self.t = 1000.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def serial_config(card_watchdog_ms=60000, **safety):
+    """Serial backend config; the default card watchdog is far beyond any stall of a loaded
+    test machine, tests of the watchdog pass their own."""
     sec = copy.deepcopy(EXAMPLE_SECTION)
     sec["uncertainty"]["scale"] = 0.0
     sec["fault"]["onset_time_s"] = [100.0, 100.0]
     sec["backend"]["type"] = "serial"
     sec["backend"]["sim"]["initial_position_rad"] = [-1.0, 0.3]
-    sec["backend"]["serial"].update(response_timeout_s=0.2, card_watchdog_cycles=5)
+    sec["backend"]["serial"].update(response_timeout_s=0.2, card_watchdog_ms=card_watchdog_ms)
     sec["safety"].update(safety)
     return load_bridge_config(sec, "test")
 
 
+def wait_for(predicate, timeout_s=5.0):
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.001)
+    return True
+
+
+def card_checks_after_now(card):
+    """Wait until the card has run two more watchdog checks: the second read the clock after
+    this call began, so it saw whatever the test set the clock to before calling."""
+    n = card.watchdog_checks
+    assert wait_for(lambda: card.watchdog_checks >= n + 2)
+
+
 @pytest.fixture
 def rig():
-    cfg = serial_config()
-    card = MotionCardSimulator(cfg).start()
+    cfg = serial_config(card_watchdog_ms=WATCHDOG_MS)
+    clock = StepClock()
+    card = MotionCardSimulator(cfg, clock=clock).start()
+    card.test_clock = clock
     cfg = dataclasses.replace(cfg, serial=dataclasses.replace(cfg.serial, port=card.port_name))
     bridge = Bridge(SerialBackend(cfg), SafetyLayer(cfg.safety, cfg.arm))
     bridge.start(0.0)
@@ -132,14 +165,67 @@ def test_link_goes_quiet(rig):
     assert not rig.card.rig.enabled and rig.card.rig.command_nm == (0.0, 0.0)
 
 
-def test_card_watchdog_when_commands_stop(rig):
+def test_card_watchdog_trips_on_its_own_clock_when_the_host_goes_silent(rig):
+    """The host stops sending anything (a stalled or dead bridge): no SYNC, no TORQUE. The
+    card still removes torque once watchdog_ms has passed on its own clock, to within the
+    1 ms the test steps past the deadline (on a real clock: plus POLL_S)."""
+    card, clock = rig.card, rig.card.test_clock
     loop(rig, 5, command=(1.0, 0.5))
-    for _ in range(8):  # SYNCs only, no TORQUE frames
-        s = rig.backend.read_state()
+    rig.backend.read_state()  # a round trip: the card has taken the last TORQUE
+    assert card.rig.enabled and card.rig.command_nm == (1.0, 0.5)
+    fed, received = card.watchdog_fed_at, card.frames_received
+    clock.t = fed + WATCHDOG_MS * 1e-3 - 1e-3
+    card_checks_after_now(card)
+    assert card.rig.enabled and card.rig.command_nm == (1.0, 0.5)  # not early
+    clock.t = fed + WATCHDOG_MS * 1e-3 + 1e-3
+    assert wait_for(lambda: not card.rig.enabled)
+    assert card.frames_received == received  # no frame arrived: the card's own check fired
+    assert card.watchdog_tripped_at - fed <= WATCHDOG_MS * 1e-3 + 1e-3 + 1e-9
+    assert card.rig.command_nm == (0.0, 0.0)
+    # When the host comes back, the card reports the trip and the backend latches it.
+    s = rig.backend.read_state()
+    assert not s.valid and s.effort_nm == (0.0, 0.0)
     assert rig.backend.counters.drive_dropouts == 1
-    assert "card left the enabled state" in rig.backend.fault
-    assert not s.valid
-    assert not rig.card.rig.enabled and rig.card.rig.command_nm == (0.0, 0.0)
+    assert "card left the enabled state (status 0x0006)" in rig.backend.fault  # fault|watchdog
+
+
+def test_syncs_without_torque_do_not_feed_the_card_watchdog(rig):
+    """The host keeps cycling SYNC but sends no TORQUE: the card trips at the first SYNC past
+    watchdog_ms on its clock (7 ms card time per SYNC: 14 SYNCs = 98 ms pass, 105 ms trips)."""
+    card, clock = rig.card, rig.card.test_clock
+    loop(rig, 5, command=(1.0, 0.5))
+    rig.backend.read_state()
+    fed = card.watchdog_fed_at
+    tripped_at_sync = None
+    for k in range(1, 40):
+        clock.t = fed + 0.007 * k
+        rig.backend.read_state()  # SYNC only
+        if rig.backend.fault is not None:
+            tripped_at_sync = k
+            break
+    assert tripped_at_sync == 15
+    assert card.watchdog_tripped_at - fed == pytest.approx(0.105)
+    assert rig.backend.counters.drive_dropouts == 1
+    assert not card.rig.enabled and card.rig.command_nm == (0.0, 0.0)
+
+
+def test_card_watchdog_on_the_default_clock():
+    """The same with the simulator's default (monotonic) clock: the check runs without any
+    frame arriving. Only that it trips is asserted, not how late (no timing asserts)."""
+    cfg = serial_config(card_watchdog_ms=50)
+    with MotionCardSimulator(cfg) as card:
+        cfg = dataclasses.replace(cfg, serial=dataclasses.replace(cfg.serial,
+                                                                  port=card.port_name))
+        with Bridge(SerialBackend(cfg), SafetyLayer(cfg.safety, cfg.arm)) as br:
+            br.start(0.0)
+            br.cfg = cfg
+            loop(br, 5, command=(1.0, 0.5))
+            br.backend.read_state()  # a round trip: the card has handled every frame
+            received = card.frames_received
+            assert wait_for(lambda: not card.rig.enabled, timeout_s=30.0)
+            assert card.rig.command_nm == (0.0, 0.0)
+            assert card.watchdog_tripped_at - card.watchdog_fed_at > 0.05
+            assert card.frames_received == received
 
 
 def test_host_watchdog_zeroes_card_torque():

@@ -10,10 +10,18 @@ SYNC cycles and never busy-waits.
 Cycle (:meth:`CanBackend.read_state`): SYNC on every bus, then wait up to
 ``response_timeout_s`` for each drive's TPDOs. :meth:`CanBackend.write_torque` sends each
 drive's RPDO (controlword, target torque), which the drive applies at the next SYNC.
+
+Loss of the master: at set-up each drive gets a consumer heartbeat time (0x1016 sub 1) on
+the master's heartbeat and an abort connection option code (0x6007). The heartbeat (COB-ID
+0x700 + ``master_node_id``, state OPERATIONAL) is sent from the cycle itself, before the SYNC
+of every :func:`heartbeat_every_cycles`-th cycle, never by a background or kernel-periodic
+task: if the cycle stalls or the process dies the beats stop, and the drives remove torque by
+themselves after ``heartbeat_timeout_s``.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -25,7 +33,7 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from hardware_bridge import cia402
 from hardware_bridge.backends.base import Backend, BackendError, JointSample, check_torque
-from hardware_bridge.config import CAN_OP_MODE_CODES, BridgeConfig
+from hardware_bridge.config import CAN_OP_MODE_CODES, COMM_LOSS_ACTION_CODES, BridgeConfig
 from hardware_bridge.protocol import scalings
 
 CW_ENABLED = 0x000F
@@ -35,6 +43,19 @@ CAN_ERR_BUSOFF = 0x00000040
 _BUS_ERRORS = (can.CanError, RuntimeError, OSError)
 
 BusFactory = Callable[[str, str, int], can.BusABC]
+
+HEARTBEATS_PER_TIMEOUT = 10
+"""Master heartbeats per drive consumer time while the cycle runs at its rate."""
+
+
+def heartbeat_every_cycles(config: BridgeConfig) -> int:
+    """Cycles between two master heartbeats: ``heartbeat_timeout_s`` / 10 at ``rate_hz``.
+
+    The loader makes the timeout at least 10 periods, so this is >= 1, and a cycle has to
+    run 10 times slower than its rate, or stall for 0.9 of the timeout, to trip the drives.
+    """
+    per = config.can.heartbeat_timeout_s * config.rate_hz / HEARTBEATS_PER_TIMEOUT
+    return max(1, math.floor(per + 1e-9))
 
 
 def default_bus_factory(interface: str, channel: str, bitrate: int) -> can.BusABC:
@@ -88,6 +109,7 @@ class CanBackend(Backend):
         self._cw = [0, 0]
         self._pending_fault: str | None = None
         self._syncs = 0
+        self._beat_every = heartbeat_every_cycles(config)
         self._last = JointSample(0.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), False)
 
     # --- set-up -------------------------------------------------------------------------
@@ -108,6 +130,9 @@ class CanBackend(Backend):
         except (SdoCommunicationError, SdoAbortedError) as exc:
             self.close()
             raise BackendError(f"can: drive set-up failed: {exc}") from exc
+        except BackendError:
+            self.close()
+            raise
 
     def _setup_node(self, j: int) -> canopen.RemoteNode:
         cc = self.cfg
@@ -139,6 +164,15 @@ class CanBackend(Backend):
         node.sdo[cia402.MAX_TORQUE].raw = drive.max_torque_permille[j]
         node.sdo[cia402.RATED_TORQUE].raw = round(drive.rated_torque_nm[j] * 1000)
         node.sdo[cia402.MODES_OF_OPERATION].raw = mode
+        heartbeat = (cc.master_node_id << 16) | cc.heartbeat_timeout_ms
+        try:
+            node.sdo[cia402.CONSUMER_HEARTBEAT][1].raw = heartbeat
+            node.sdo[cia402.ABORT_CONNECTION].raw = COMM_LOSS_ACTION_CODES[cc.comm_loss_action]
+        except SdoAbortedError as exc:
+            raise BackendError(
+                f"can: node {node_id} refused the loss-of-master set-up (0x1016 sub 1 = "
+                f"0x{heartbeat:08X}, 0x6007 = {cc.comm_loss_action}): {exc}; see "
+                "docs/hardware.md, 'Loss of the host'") from exc
         required = set()
         for number, pdo in node.tpdo.map.items():
             if pdo.enabled and pdo.trans_type is not None and pdo.trans_type <= 240:
@@ -171,11 +205,20 @@ class CanBackend(Backend):
     def _on_emcy(self, j: int, err: EmcyError) -> None:
         if err.code & 0xFF00 == 0:
             return  # error reset / no error
+        node = self.cfg.node_ids[j]
+        if err.code == cia402.EMCY_HEARTBEAT:
+            reason = (f"can: node {node} (joint {j + 1}) lost the master's heartbeat (EMCY "
+                      f"0x{err.code:04X}) and took its comm-loss action "
+                      f"({self.cfg.comm_loss_action})")
+        else:
+            reason = (f"can: EMCY 0x{err.code:04X} ({err.get_desc()}) from node {node} "
+                      f"(joint {j + 1})")
         with self._cv:
             self.counters.emergencies += 1
+            if err.code == cia402.EMCY_HEARTBEAT:
+                self.counters.drive_dropouts += 1
             if self._pending_fault is None:
-                self._pending_fault = (f"can: EMCY 0x{err.code:04X} ({err.get_desc()}) from "
-                                       f"node {self.cfg.node_ids[j]} (joint {j + 1})")
+                self._pending_fault = reason
             self._cv.notify_all()
 
     def _on_error_frame(self, msg: can.Message) -> None:
@@ -206,13 +249,19 @@ class CanBackend(Backend):
         return True
 
     def _sync(self) -> bool:
-        """SYNC every bus and wait for the TPDOs; returns False on a bus error."""
+        """SYNC every bus (after the master heartbeat on every ``_beat_every``-th call) and
+        wait for the TPDOs; returns False on a bus error."""
         with self._cv:
             for j in range(2):
                 self._fresh[j].clear()
+        beat = self._syncs % self._beat_every == 0
+        heartbeat_id = cia402.HEARTBEAT_BASE + self.cfg.master_node_id
         try:
             for net in self.networks.values():
                 net.check()
+                if beat:
+                    net.send_message(heartbeat_id, bytes([cia402.NMT_OPERATIONAL]))
+                    self.counters.frames_sent += 1
                 net.sync.transmit()
                 self.counters.frames_sent += 1
         except _BUS_ERRORS as exc:

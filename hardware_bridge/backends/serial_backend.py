@@ -4,6 +4,8 @@ Protocol in :mod:`hardware_bridge.protocol` and docs/hardware.md. One cycle: the
 SYNC, the card samples its encoders and answers STATE (echoing the SYNC's sequence number),
 the host sends TORQUE, which the card applies at once and holds. Frames that are corrupt,
 truncated, of the wrong type, repeated or out of order are dropped and counted, never used.
+ENABLE carries ``backend.serial.card_watchdog_ms``: the card's own time-based watchdog, which
+removes torque when this process stalls or dies (no TORQUE for that long, SYNC or not).
 """
 
 from __future__ import annotations
@@ -144,7 +146,7 @@ class SerialBackend(Backend):
     def enable(self) -> None:
         if self.fault is not None:
             raise BackendError(f"serial: fault latched: {self.fault}")
-        seq = self._send(MSG_ENABLE, PAYLOADS[MSG_ENABLE].pack(self.cfg.card_watchdog_cycles))
+        seq = self._send(MSG_ENABLE, PAYLOADS[MSG_ENABLE].pack(self.cfg.card_watchdog_ms))
         state = None if seq is None else self._await_state(seq, self.cfg.enable_timeout_s)
         if state is None or not state.status & STATUS_ENABLED or state.status & STATUS_FAULT:
             status = "no answer" if state is None else f"status 0x{state.status:04X}"

@@ -10,7 +10,16 @@ from its own object dictionary when started (NMT start), and on every SYNC:
 3. sends its TPDOs: statusword, position actual (counts), torque actual, velocity actual.
 
 So a torque sent after SYNC k acts over [t_(k+1), t_(k+2)]: one cycle of transport delay,
-as on a real SYNC-driven bus. Faults to inject: :meth:`SimulatedDrive.inject_fault` (EMCY and
+as on a real SYNC-driven bus.
+
+Loss of the master (CiA 301 heartbeat consumer, CiA 402 0x6007): a drive whose 0x1016 sub 1
+names a producer and a time monitors that producer's heartbeat from the first one received.
+When none has come for that time on the simulator's clock (checked every :data:`POLL_S`,
+whether frames arrive or not), monitoring stops until the next heartbeat and an enabled drive
+takes the action of 0x6007 with zero torque: 1 FAULT, 2 SWITCH ON DISABLED (disable voltage),
+3 QUICK STOP ACTIVE (the stop ramp is immediate; the drive stays there until the master sends
+disable voltage), and sends EMCY 0x8130. With 0 (or 0x1016 unset) it keeps its torque, as an
+unconfigured drive does. Faults to inject: :meth:`SimulatedDrive.inject_fault` (EMCY and
 FAULT state), :meth:`SimulatedDrive.drop_out` (leaves OPERATION ENABLED without EMCY),
 ``SimulatedDrive.mute`` (no more TPDOs).
 """
@@ -33,8 +42,14 @@ _SW = {
     "READY TO SWITCH ON": 0x0231,
     "SWITCHED ON": 0x0233,
     "OPERATION ENABLED": 0x0237,
+    "QUICK STOP ACTIVE": 0x0217,
     "FAULT": 0x0218,
 }
+#: State an enabled drive takes for each abort connection option code (0x6007).
+_COMM_LOSS_STATE = {1: "FAULT", 2: "SWITCH ON DISABLED", 3: "QUICK STOP ACTIVE"}
+
+POLL_S = 0.002
+"""Period of the simulator's heartbeat (and SYNC) monitor on its clock [s]."""
 
 
 class SimulatedDrive:
@@ -58,6 +73,15 @@ class SimulatedDrive:
         self.sync_count = 0
         self.applied_permille: list[int] = []
         self.emcy_sent = 0
+        #: Consumer heartbeat (from 0x1016 sub 1): producer node id and time [s] (0: off).
+        self.heartbeat_producer = 0
+        self.heartbeat_timeout_s = 0.0
+        #: Heartbeats received; clock time of the last one (None: not monitoring).
+        self.heartbeats_received = 0
+        self.heartbeat_at: float | None = None
+        #: Clock time of the last heartbeat loss and the state it left (None: none yet).
+        self.comm_loss_at: float | None = None
+        self.comm_loss_state: str | None = None
         self._last_cw = 0
         self._started = False
         self.node.add_write_callback(self._on_write)
@@ -100,6 +124,43 @@ class SimulatedDrive:
     def _on_write(self, index: int, subindex: int, od: object, data: bytes) -> None:
         if index == cia402.MODES_OF_OPERATION:
             self.mode = int.from_bytes(data[:1], "little", signed=True)
+        elif index == cia402.CONSUMER_HEARTBEAT and subindex == 1:
+            value = int.from_bytes(data[:4], "little")
+            with self.pair.lock:
+                if self.heartbeat_producer:
+                    self.network.unsubscribe(cia402.HEARTBEAT_BASE + self.heartbeat_producer,
+                                             self._on_heartbeat)
+                self.heartbeat_producer = (value >> 16) & 0x7F
+                self.heartbeat_timeout_s = (value & 0xFFFF) * 1e-3
+                self.heartbeat_at = None
+                if self.heartbeat_producer and self.heartbeat_timeout_s > 0.0:
+                    self.network.subscribe(cia402.HEARTBEAT_BASE + self.heartbeat_producer,
+                                           self._on_heartbeat)
+
+    def _on_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        with self.pair.lock:
+            self.heartbeats_received += 1
+            self.heartbeat_at = self.pair.clock()
+
+    def check_heartbeat(self, now: float) -> None:
+        """The consumer heartbeat check at clock time ``now`` (the pair's monitor calls it)."""
+        with self.pair.lock:
+            if (self.heartbeat_at is None or self.heartbeat_timeout_s <= 0.0
+                    or now - self.heartbeat_at <= self.heartbeat_timeout_s):
+                return
+            self.heartbeat_at = None  # monitoring resumes with the next heartbeat
+            self.comm_loss_at = now
+            code = self.node.sdo[cia402.ABORT_CONNECTION].raw
+            if not self.enabled or code == 0:
+                return
+            self.state = _COMM_LOSS_STATE.get(code, "FAULT")
+            self.comm_loss_state = self.state
+            self.pair.hold_torque(self.joint, 0.0)
+        try:
+            self.node.emcy.send(cia402.EMCY_HEARTBEAT, 0x11)
+            self.emcy_sent += 1
+        except (can.CanError, RuntimeError):
+            pass  # the bus is gone as well: the torque is off all the same
 
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
         cmd, node = data[0], data[1]
@@ -117,7 +178,7 @@ class SimulatedDrive:
             return
         pair = self.pair
         with pair.lock:
-            pair.last_sync = time.monotonic()
+            pair.last_sync = pair.clock()
             self.sync_count += 1
             pair.advance_to(self.sync_count - 1)
             rpdo = self.node.rpdo[1]
@@ -158,6 +219,9 @@ class SimulatedDrive:
         if s == "FAULT":
             if cw & cia402.CW_FAULT_RESET and not self._last_cw & cia402.CW_FAULT_RESET:
                 self.state = "SWITCH ON DISABLED"
+        elif s == "QUICK STOP ACTIVE":
+            if cw & 0x82 == 0x00:  # disable voltage (transition 12); no way back to enabled
+                self.state = "SWITCH ON DISABLED"
         elif cw & 0x82 == 0x00 or cw & 0x86 == 0x02:  # disable voltage / quick stop
             self.state = "SWITCH ON DISABLED"
         elif cw & 0x87 == 0x06:  # shutdown
@@ -180,17 +244,24 @@ class DrivePairSimulator:
         ``backend.sim`` and the plant the simulated arm.
     bus_factory : makes the simulator's own bus for a channel; default the python-can
         ``virtual`` interface (in-process, nothing leaves the machine).
-    comm_timeout_s : the drives' communication-loss reaction (CiA 402 0x6007): an enabled
-        drive that sees no SYNC for this long goes to FAULT with zero torque and sends EMCY
-        0x8130 (life guard / heartbeat error).
+    comm_timeout_s : optional vendor-style SYNC monitoring, on top of the standard heartbeat
+        consumer the master configures: an enabled drive that sees no SYNC for this long
+        goes to FAULT with zero torque and sends EMCY 0x8130. None (default): off, as on a
+        drive nobody configured so.
+    clock : the drives' own monotonic clock [s] for the heartbeat and SYNC monitors; tests
+        inject one to step it.
     """
 
     def __init__(self, config: BridgeConfig,
                  bus_factory: Callable[[str], can.BusABC] | None = None,
-                 comm_timeout_s: float = 0.1) -> None:
+                 comm_timeout_s: float | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.config = config
         self.comm_timeout_s = comm_timeout_s
-        self.last_sync = time.monotonic()
+        self.clock = clock
+        #: Monitor passes so far (a test waits for it to grow after stepping the clock).
+        self.watch_checks = 0
+        self.last_sync = clock()
         self._stop = threading.Event()
         self._monitor: threading.Thread | None = None
         self.rig = SimulatedRig(config.build_plant(), config.sim, config.drive, config.period_s)
@@ -215,15 +286,18 @@ class DrivePairSimulator:
         return self
 
     def _watch(self) -> None:
-        while not self._stop.wait(self.comm_timeout_s / 4):
-            if time.monotonic() - self.last_sync <= self.comm_timeout_s:
-                continue
+        while not self._stop.wait(POLL_S):
+            now = self.clock()
             for d in self.drives:
-                if d.enabled:
-                    try:
-                        d.inject_fault(0x8130, 0x11)
-                    except (can.CanError, RuntimeError):
-                        d.drop_out("FAULT")
+                d.check_heartbeat(now)
+            if self.comm_timeout_s is not None and now - self.last_sync > self.comm_timeout_s:
+                for d in self.drives:
+                    if d.enabled:
+                        try:
+                            d.inject_fault(cia402.EMCY_HEARTBEAT, 0x11)
+                        except (can.CanError, RuntimeError):
+                            d.drop_out("FAULT")
+            self.watch_checks += 1
 
     def stop(self) -> None:
         self._stop.set()

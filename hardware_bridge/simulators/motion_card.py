@@ -3,8 +3,10 @@
 The card runs in lockstep with the host: each SYNC closes one cycle (the rig advances one
 period with the torque held, then is sampled), so tests are deterministic. Its own safety:
 a bad frame is dropped and flagged (STATUS_RX_ERROR in the next STATE), and if enabled it
-trips (zero torque, disabled, STATUS_FAULT | STATUS_WATCHDOG) after ``watchdog_cycles``
-SYNCs without a TORQUE frame.
+trips (zero torque, disabled, STATUS_FAULT | STATUS_WATCHDOG) when no TORQUE frame has
+arrived for ``watchdog_ms`` (from ENABLE) on the card's own clock. The watchdog is checked
+before each received frame and on every pass of the read loop (at most :data:`POLL_S`
+apart), so it fires whether or not the host still sends SYNC, or anything at all.
 """
 
 from __future__ import annotations
@@ -12,7 +14,9 @@ from __future__ import annotations
 import os
 import select
 import threading
+import time
 import tty
+from collections.abc import Callable
 
 from cobs import cobs
 
@@ -37,14 +41,28 @@ from hardware_bridge.protocol import (
 )
 from hardware_bridge.rig import SimulatedRig
 
+POLL_S = 0.002
+"""Longest wait of the card's read loop [s]: the watchdog's resolution on the card clock."""
+
 
 class MotionCardSimulator:
     """Open with ``with MotionCardSimulator(cfg) as card:`` and point the serial backend at
     ``card.port_name``. Fault injection: :meth:`corrupt_next`, :meth:`truncate_next`,
-    :meth:`replay_next`, ``mute``."""
+    :meth:`replay_next`, ``mute``.
 
-    def __init__(self, config: BridgeConfig) -> None:
+    Parameters
+    ----------
+    config : the bridge configuration (``backend.sim`` and the plant give the arm,
+        ``backend.drive`` the units, ``backend.serial.card_watchdog_ms`` the watchdog until
+        the first ENABLE sets it).
+    clock : the card's own monotonic clock [s], read by the watchdog only; tests inject one
+        to step it.
+    """
+
+    def __init__(self, config: BridgeConfig,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.config = config
+        self.clock = clock
         self.rig = SimulatedRig(config.build_plant(), config.sim, config.drive, config.period_s)
         self.scaling = self.rig.scaling
         self._master, self._slave = os.openpty()
@@ -59,8 +77,8 @@ class MotionCardSimulator:
         self._primed = False
         self._rx_error = False
         self._fault = 0
-        self._watchdog = 20
-        self._since_torque = 0
+        self._watchdog_s = config.serial.card_watchdog_ms * 1e-3
+        self._last_torque_t = clock()
         self._last_counts = self.rig.counts()
         self._velocity: tuple[int, ...] = (0, 0)
         self._last_frame: bytes | None = None
@@ -74,6 +92,12 @@ class MotionCardSimulator:
         self.frames_dropped = 0
         #: Every TORQUE command the card applied [N m], in order.
         self.applied_commands: list[tuple[float, float]] = []
+        #: Watchdog evaluations so far (a test waits for it to grow after stepping the clock).
+        self.watchdog_checks = 0
+        #: Card-clock times [s] of the TORQUE (or ENABLE) that last fed the watchdog, and of
+        #: the last watchdog trip (None: never tripped).
+        self.watchdog_fed_at = self._last_torque_t
+        self.watchdog_tripped_at: float | None = None
 
     # --- fault injection ----------------------------------------------------------------
     def corrupt_next(self, n: int = 1) -> None:
@@ -119,7 +143,8 @@ class MotionCardSimulator:
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            ready, _, _ = select.select([self._master], [], [], 0.05)
+            ready, _, _ = select.select([self._master], [], [], POLL_S)
+            self._check_watchdog()
             if not ready:
                 continue
             try:
@@ -130,7 +155,20 @@ class MotionCardSimulator:
                 if packet:
                     self._handle(packet)
 
+    def _check_watchdog(self) -> None:
+        """Trip if enabled and no TORQUE has fed the watchdog for ``watchdog_ms``."""
+        now = self.clock()
+        if self.rig.enabled and now - self._last_torque_t > self._watchdog_s:
+            self.watchdog_tripped_at = now
+            self._fault = STATUS_FAULT | STATUS_WATCHDOG
+            self.rig.set_enabled(False)
+        self.watchdog_checks += 1
+
+    def _feed_watchdog(self) -> None:
+        self._last_torque_t = self.watchdog_fed_at = self.clock()
+
     def _handle(self, packet: bytes) -> None:
+        self._check_watchdog()
         try:
             msg_type, seq, payload = decode_frame(packet)
         except FrameError:
@@ -145,9 +183,10 @@ class MotionCardSimulator:
         self.frames_received += 1
         rig = self.rig
         if msg_type == MSG_ENABLE:
-            (self._watchdog,) = PAYLOADS[MSG_ENABLE].unpack(payload)
+            (watchdog_ms,) = PAYLOADS[MSG_ENABLE].unpack(payload)
+            self._watchdog_s = watchdog_ms * 1e-3
             self._fault = 0
-            self._since_torque = 0
+            self._feed_watchdog()
             rig.set_enabled(True)
             self._reply(seq)
         elif msg_type == MSG_DISABLE:
@@ -160,16 +199,11 @@ class MotionCardSimulator:
                 tau = (s1.torque_nm(p1), s2.torque_nm(p2))
                 rig.set_torque(*tau)
                 self.applied_commands.append(tau)
-                self._since_torque = 0
+                self._feed_watchdog()
         elif msg_type == MSG_SYNC:
             if self._primed:
                 rig.step()
             self._primed = True
-            if rig.enabled:
-                self._since_torque += 1
-                if self._since_torque > self._watchdog:
-                    rig.set_enabled(False)
-                    self._fault = STATUS_FAULT | STATUS_WATCHDOG
             self._reply(seq, cycle=True)
 
     def _reply(self, ack: int, cycle: bool = False) -> None:
