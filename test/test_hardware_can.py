@@ -9,6 +9,7 @@ import time
 
 import can
 import pytest
+from canopen.sdo.exceptions import SdoAbortedError
 
 from contour_control.model.two_link import gravity
 from hardware_bridge import Bridge, SafetyLayer, load_bridge_config
@@ -258,6 +259,22 @@ def test_configure_writes_the_loss_of_master_objects(action, code, state):
             assert d.node.sdo[0x1016][1].raw == (100 << 16) | 250
             assert d.node.sdo[0x6007].raw == code
             assert (d.heartbeat_producer, d.heartbeat_timeout_s) == (100, 0.25)
+    finally:
+        r.close()
+
+
+def test_a_drive_refusing_the_loss_of_master_set_up_stops_the_start():
+    r = Rig(can_config(split_buses=True))
+
+    def no_abort_connection_object(index, subindex, od, data):
+        if index == 0x6007:
+            raise SdoAbortedError(0x06020000)  # object does not exist in the dictionary
+
+    r.sim.drives[1].node.add_write_callback(no_abort_connection_object)
+    try:
+        with pytest.raises(BackendError, match=r"node 2 refused the loss-of-master set-up"):
+            r.bridge.start(0.0)
+        assert r.backend.networks == {}  # closed again: no half-configured bus left open
     finally:
         r.close()
 
