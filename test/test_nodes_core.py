@@ -22,7 +22,7 @@ from contour_control.nodes.reference_table import (
     sample_trajectory,
 )
 from contour_control.params import load_config
-from contour_control.runs import trajectory_for
+from contour_control.runs import run_one, trajectory_for
 from hardware_bridge.backends import make_backend
 from hardware_bridge.bridge import Bridge
 from hardware_bridge.config import load_bridge_file
@@ -48,7 +48,19 @@ def test_reference_table_round_trip_on_grid(table) -> None:
     assert len(decoded) == len(samples) == 3001
     for k in (0, 1, 1234, 3000):
         assert decoded.sample(k * 0.001) == samples[k]
-    assert decoded.sample(10.0) == samples[-1]
+
+
+@pytest.mark.parametrize("profile", ["raw", "parabolic"])
+def test_reference_table_holds_the_end_at_rest_as_the_trajectory_does(config, profile) -> None:
+    trajectory = trajectory_for(config, profile)
+    samples = sample_trajectory(trajectory, 0.001)
+    enc = encode(samples)
+    decoded = decode(enc.labels, enc.sizes, enc.data)
+    end = trajectory.duration_s
+    assert samples[-1].t == pytest.approx(end)
+    assert abs(samples[-1].dx) + abs(samples[-1].dq1) > 0.0  # the path ends moving (abrupt)
+    for t in (end + 0.001, end + 0.0004, 10.0):
+        assert decoded.sample(t) == trajectory.sample(t)
 
 
 def test_reference_table_interpolates_between_rows(table) -> None:
@@ -103,6 +115,31 @@ def test_joint_state_mapper() -> None:
         "position/velocity length differs from name length",
         "non-finite position or velocity",
     }
+
+
+def test_control_core_after_the_path_ends_is_contour_sims_controller(config) -> None:
+    """Fed contour-sim's states, the node's core (planner table, anchor, reference lookup)
+    commands contour-sim's torques, also for 0.5 s after the path's end, where the arm must
+    come to rest on the final point."""
+    from dataclasses import replace
+
+    sim = replace(config.simulation, duration_s=3.5)
+    run = run_one(config, "raw", config.controller.type, sim).result
+    trajectory = trajectory_for(config, "raw")
+    enc = encode(sample_trajectory(trajectory, sim.control_period_s))
+    core = ControlCore(config.controller, config.control_model, config.arm.params,
+                       sim.control_period_s)
+    core.set_reference(decode(enc.labels, enc.sizes, enc.data))
+    limit = config.plant.torque_limit_nm
+    checked_after_end = 0
+    for k, t in enumerate(run.t):
+        out = core.step(float(t), tuple(run.q[k]), tuple(run.dq[k]))
+        if all(abs(run.torque[k, j]) < limit[j] for j in (0, 1)):  # logged torque unsaturated
+            assert out.tau == pytest.approx(tuple(run.torque[k]), rel=1e-12, abs=1e-12), t
+            checked_after_end += t > trajectory.duration_s
+    assert checked_after_end >= 400
+    # settling on the end point (holding the moving last row instead left 1.9 mm for good)
+    assert abs(out.contour[0]) < 1e-5
 
 
 def test_control_core_waits_for_reference_and_anchors_time(config, table) -> None:

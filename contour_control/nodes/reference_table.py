@@ -8,14 +8,17 @@ The fields are those of :class:`~contour_control.reference.ReferenceSample` in
 grid returns that row exactly (so a ROS run on the grid reproduces the ROS-free sampled
 simulation bit for bit); between rows the continuous fields are interpolated linearly and
 the segment fields (kind, centre, radius, turn, cx, cy) come from the earlier row; past the
-end the last row holds.
+last row the last row's point holds at rest (velocities and accelerations zero), as the
+``reference.Trajectory`` protocol holds the final point after the end: a path that ends
+abruptly has a moving last row (its end speed), and holding that would make the controller
+chase a motion that is over.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from contour_control.reference import ReferenceSample, Trajectory
 
@@ -75,6 +78,8 @@ class ReferenceTable:
         self.period_s = rows[1][0] - rows[0][0] if len(rows) > 1 else math.inf
         self.duration_s = rows[-1][0] - self.t0
         self._cache = [ReferenceSample(*_typed(r)) for r in rows]
+        self._at_rest = replace(self._cache[-1], dx=0.0, dy=0.0, ddx=0.0, ddy=0.0,
+                                dq1=0.0, dq2=0.0, ddq1=0.0, ddq2=0.0)
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -88,8 +93,9 @@ class ReferenceTable:
             return self._cache[0]
         u = (t - self.t0) / self.period_s
         k = math.floor(u + _GRID_TOL)
-        if k >= len(self.rows) - 1:
-            return self._cache[-1]
+        last = len(self.rows) - 1
+        if k >= last:
+            return self._cache[-1] if u - last <= _GRID_TOL else replace(self._at_rest, t=t)
         w = u - k
         if w <= _GRID_TOL:
             return self._cache[k]
