@@ -105,5 +105,6 @@ contour_sim:
       log_period_s: 1.0e-3
       initial_q_rad: [0.3, 0.3]
       initial_dq_rad_s: [0.0, 0.0]
+      command_delay_s: 0.0         # sample -> torque delay, whole sub-steps (docs/results.md)
     metrics:
       transient_cut_s: 0.5

@@ -200,6 +200,8 @@ class SimulationConfig:
     log_period_s: float
     initial_q_rad: tuple[float, float]
     initial_dq_rad_s: tuple[float, float]
+    command_delay_s: float = 0.0
+    """Sampled mode: time from a state's sample to its torque taking effect [s]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -365,6 +367,7 @@ def load_simulation(section: Section) -> tuple[SimulationConfig, MetricsConfig]:
         log_period_s=sim.real("log_period_s", positive=True),
         initial_q_rad=sim.vec2("initial_q_rad"),
         initial_dq_rad_s=sim.vec2("initial_dq_rad_s"),
+        command_delay_s=sim.real("command_delay_s", minimum=0.0),
     )
     ratio = cfg.control_period_s / cfg.integration_step_s
     if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
@@ -380,6 +383,13 @@ def load_simulation(section: Section) -> tuple[SimulationConfig, MetricsConfig]:
             "log_period_s",
             f"must be a whole multiple of {step_key} ({step}) in {cfg.mode} mode",
         )
+    delay = cfg.command_delay_s / cfg.integration_step_s
+    if abs(delay - round(delay)) > 1e-9 * max(delay, 1.0):
+        raise sim.error("command_delay_s", "must be a whole multiple of integration_step_s "
+                        f"({cfg.integration_step_s})")
+    if cfg.mode == "continuous" and cfg.command_delay_s > 0.0:
+        raise sim.error("command_delay_s", "must be 0 in continuous mode (the controller acts "
+                        "at every RK4 stage); use mode: sampled")
     sim.check_unknown()
     met = section.sub("metrics")
     metrics = MetricsConfig(transient_cut_s=met.real("transient_cut_s", minimum=0.0))

@@ -8,7 +8,10 @@ Two modes (``SimulationConfig.mode``):
   Simulink-style study such as the paper's.
 * ``sampled``: the controller runs once per ``control_period_s`` (1 ms for a 1 kHz loop), its
   torque held between samples (zero-order hold) while the plant is sub-stepped by RK4 with
-  ``integration_step_s``: what a digital loop on the rig does.
+  ``integration_step_s``: what a digital loop on the rig does. ``command_delay_s`` (a whole
+  number of integration steps) delays each torque from its sample: the torque computed from
+  the state sampled at t_k acts from t_k + delay (zero torque before the first one acts),
+  the computation and transport time of a real loop (DDS between nodes: docs/interfaces.md).
 
 A run that leaves the admissible region (non-finite state, |dq| > ``MAX_SPEED_RAD_S`` or a
 joint error beyond ``MAX_JOINT_ERROR_RAD``) stops early and is reported ``stable = False``.
@@ -17,6 +20,7 @@ joint error beyond ``MAX_JOINT_ERROR_RAD``) stops early and is reported ``stable
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,9 +66,10 @@ class SimulationResult:
         return self.q - self.q_ref
 
 
-def _steps(period: float, step: float, name: str) -> int:
+def whole_steps(period: float, step: float, name: str, minimum: int = 1) -> int:
+    """``period`` as a whole number (>= ``minimum``) of ``step``; ValueError naming ``name``."""
     n = round(period / step)
-    if n < 1 or abs(n * step - period) > 1e-9 * period:
+    if n < minimum or abs(n * step - period) > 1e-9 * max(period, step):
         raise ValueError(f"{name} ({period}) is not a whole multiple of the step ({step})")
     return n
 
@@ -165,14 +170,17 @@ def _simulate_sampled(
 ) -> SimulationResult:
     tc = config.control_period_s
     h = config.integration_step_s
-    n_sub = _steps(tc, h, "control_period_s")
+    n_sub = whole_steps(tc, h, "control_period_s")
     n_ctrl = round(config.duration_s / tc)
-    log_every = _steps(config.log_period_s, tc, "log_period_s")
+    log_every = whole_steps(config.log_period_s, tc, "log_period_s")
+    n_delay = whole_steps(config.command_delay_s, h, "command_delay_s", minimum=0)
     if grid is None:
         grid = reference_grid(trajectory, tc, n_ctrl + 1)
     log = _Log(n_ctrl // log_every + 1)
     x = (*config.initial_q_rad, *config.initial_dq_rad_s)
     t = 0.0
+    pending: deque[tuple[int, tuple[float, float]]] = deque()  # (first sub-step, torque)
+    acting = (0.0, 0.0)
     try:
         for k in range(n_ctrl + 1):
             t = k * tc
@@ -186,8 +194,11 @@ def _simulate_sampled(
                 log.record(t, x, ref, plant.applied_torque(*tau), plant, khat)
             if k == n_ctrl:
                 break
+            pending.append((k * n_sub + n_delay, tau))
             for j in range(n_sub):
-                x = plant.rk4_step(t + j * h, x, tau[0], tau[1], h)
+                while pending and pending[0][0] <= k * n_sub + j:
+                    acting = pending.popleft()[1]
+                x = plant.rk4_step(t + j * h, x, acting[0], acting[1], h)
     except ARITHMETIC_FAILURES as exc:
         return log.result(False, f"t = {t:.4f} s: arithmetic failure ({exc})")
     return log.result(True, "completed")
@@ -201,8 +212,10 @@ def _simulate_continuous(
     grid: list[ReferenceSample] | None,
 ) -> SimulationResult:
     h = config.integration_step_s
+    if config.command_delay_s:
+        raise ValueError("command_delay_s must be 0 in continuous mode (use mode: sampled)")
     n = round(config.duration_s / h)
-    log_every = _steps(config.log_period_s, h, "log_period_s")
+    log_every = whole_steps(config.log_period_s, h, "log_period_s")
     if grid is None:
         grid = reference_grid(trajectory, 0.5 * h, 2 * n + 1)
     log = _Log(n // log_every + 1)

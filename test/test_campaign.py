@@ -73,7 +73,8 @@ contour_sim:
   ros__parameters:
     simulation: {mode: sampled, duration_s: 0.25, integration_step_s: 1.0e-4,
                  control_period_s: 1.0e-3, log_period_s: 1.0e-3,
-                 initial_q_rad: [0.3, 0.3], initial_dq_rad_s: [0.0, 0.0]}
+                 initial_q_rad: [0.3, 0.3], initial_dq_rad_s: [0.0, 0.0],
+                 command_delay_s: 0.0}
     metrics: {transient_cut_s: 0.1}
 """
 
@@ -217,6 +218,8 @@ def assert_equals_single_runs(config: Config, scenarios, controller: str, trajec
 
 MODES = {
     "sampled": {},
+    # 1.5 control periods: two commands in flight at once, the first acting mid-period
+    "sampled_delayed": {"command_delay_s": 1.5e-3},
     "continuous": {
         "mode": "continuous",
         "integration_step_s": 2.0e-4,
@@ -315,9 +318,13 @@ def test_example_campaign_is_valid(base: Config) -> None:
     assert len(spec.sample(base)) == spec.scenarios
 
 
-def test_diverging_scenarios_are_masked_while_others_complete(base: Config) -> None:
+@pytest.mark.parametrize("delay_s", [0.0, 1.5e-3])
+def test_diverging_scenarios_are_masked_while_others_complete(base: Config, delay_s: float
+                                                              ) -> None:
     """A 1000x fault (49 kN m against an 80 N m actuator) trips a bound; its neighbours in the
-    same batch finish exactly as their single runs."""
+    same batch finish exactly as their single runs (also with delayed commands in flight
+    when the batch drops the diverged ones)."""
+    base = with_sim(base, command_delay_s=delay_s)
     spec = parse_campaign(
         {
             **SPEC,

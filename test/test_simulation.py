@@ -148,6 +148,42 @@ def test_sampled_mode_is_a_zero_order_hold_loop(
     assert np.all(np.abs(result.torque).max(axis=0) <= np.array(limit))
 
 
+@pytest.mark.parametrize("delay_substeps", [5, 10, 15])
+def test_command_delay_applies_each_torque_that_much_after_its_sample(
+    delay_substeps: int,
+) -> None:
+    """The loop written out by index: at RK4 sub-step i the torque acting is the one computed
+    at sample floor((i - d) / n) (zero before the first acts): d = half a period, one, 1.5."""
+    period, n, duration = 1e-3, 10, 0.2
+    h = period / n
+    config = khz_config("ccc_antsmc")
+    plant = Plant(fault=ActuatorFault(onset_time_s=(0.05, 0.05)),
+                  torque_limit_nm=KHZ_TORQUE_LIMIT_NM)
+    sim = replace(
+        line_config("sampled", duration, h, control_period_s=period, log_period_s=period),
+        command_delay_s=delay_substeps * h,
+    )
+    result = simulate(plant, make_controller(config, ARM), LINE, sim)
+    assert result.stable, result.message
+    controller = make_controller(config, ARM)
+    x = (*START, *START_DQ)
+    commands, states = [], []
+    for k in range(round(duration / period) + 1):
+        t = k * period
+        commands.append(controller.step(t, (x[0], x[1]), (x[2], x[3]), LINE.sample(t), period))
+        states.append(x)
+        for j in range(n):
+            i = k * n + j
+            tau = commands[(i - delay_substeps) // n] if i >= delay_substeps else (0.0, 0.0)
+            x = plant.rk4_step(t + j * h, x, tau[0], tau[1], h)
+    states = np.array(states)
+    assert np.allclose(result.q, states[:, :2], rtol=0, atol=1e-12)
+    assert np.allclose(result.dq, states[:, 2:], rtol=0, atol=1e-10)
+    undelayed = simulate(plant, make_controller(config, ARM), LINE,
+                         replace(sim, command_delay_s=0.0))
+    assert np.abs(result.q - undelayed.q).max() > 1e-6  # the delay does change the run
+
+
 def test_sampled_mode_converges_to_continuous_mode_as_the_period_shrinks() -> None:
     # A smooth controller: the ZOH error is first order in the control period (measured
     # 2.3e-4 rad at 1 ms and 2.3e-5 rad at 0.1 ms against the continuous loop).

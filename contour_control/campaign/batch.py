@@ -18,6 +18,7 @@ online at the log samples, so no time series is kept unless ``record=True``.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 
@@ -42,6 +43,7 @@ from contour_control.simulation import (
     MAX_SPEED_RAD_S,
     grid_spacing,
     reference_grid,
+    whole_steps,
 )
 
 COMPLETED, NON_FINITE, SPEED_BOUND, JOINT_ERROR_BOUND = 0, 1, 2, 3
@@ -138,14 +140,6 @@ class BatchResult:
             else:
                 out[f.name] = np.concatenate(vals)
         return cls(**out)
-
-
-def _steps(period: float, step: float, name: str) -> int:
-    """Mirrors ``simulation._steps``: a period as a whole number of steps."""
-    n = round(period / step)
-    if n < 1 or abs(n * step - period) > 1e-9 * period:
-        raise ValueError(f"{name} ({period}) is not a whole multiple of the step ({step})")
-    return n
 
 
 class _Accumulators:
@@ -257,6 +251,10 @@ class _Working:
         )
         self.z = tuple(np.zeros(n) for _ in range(self.ctrl.state_size))
         self.acc = _Accumulators(n)
+        self.acting = (np.zeros(n), np.zeros(n))
+        """The torque acting on the plant (a delayed command: ``simulation.command_delay_s``)."""
+        self.pending: deque[tuple[int, np.ndarray, np.ndarray]] = deque()
+        """Commands not yet acting: (first sub-step, tau1, tau2)."""
 
     def keep(self, mask: np.ndarray) -> None:
         """Drop the scenarios where ``mask`` is False."""
@@ -268,6 +266,8 @@ class _Working:
         self.plant = self.plant.take(sel)
         self.ctrl = make_batch_controller(self.config.controller, self.model, self.controller_type)
         self.acc.take(sel)
+        self.acting = (self.acting[0][sel], self.acting[1][sel])
+        self.pending = deque((i, a[sel], b[sel]) for i, a, b in self.pending)
 
 
 class _Outcome:
@@ -401,9 +401,10 @@ def _sampled(
     sim = config.simulation
     tc = sim.control_period_s
     h = sim.integration_step_s
-    n_sub = _steps(tc, h, "control_period_s")
+    n_sub = whole_steps(tc, h, "control_period_s")
     n_ctrl = round(sim.duration_s / tc)
-    log_every = _steps(sim.log_period_s, tc, "log_period_s")
+    log_every = whole_steps(sim.log_period_s, tc, "log_period_s")
+    n_delay = whole_steps(sim.command_delay_s, h, "command_delay_s", minimum=0)
     cut = config.metrics.transient_cut_s
     out = _Outcome(scenarios, n_ctrl // log_every + 1, record)
     tick = _Ticker(progress, len(scenarios), n_ctrl + 1)
@@ -424,8 +425,11 @@ def _sampled(
         if k == n_ctrl:
             break
         x = w.x
+        w.pending.append((k * n_sub + n_delay, tau1, tau2))
         for j in range(n_sub):
-            x = plant_rk4_step(w.plant, t + j * h, x, tau1, tau2, h)
+            while w.pending and w.pending[0][0] <= k * n_sub + j:
+                w.acting = w.pending.popleft()[1:]
+            x = plant_rk4_step(w.plant, t + j * h, x, w.acting[0], w.acting[1], h)
         w.x = x
     tick.finish()
     return out.result(w)
@@ -442,8 +446,10 @@ def _continuous(
     """Mirrors ``simulation._simulate_continuous``: the controller at every RK4 stage."""
     sim = config.simulation
     h = sim.integration_step_s
+    if sim.command_delay_s:
+        raise ValueError("command_delay_s must be 0 in continuous mode (use mode: sampled)")
     n = round(sim.duration_s / h)
-    log_every = _steps(sim.log_period_s, h, "log_period_s")
+    log_every = whole_steps(sim.log_period_s, h, "log_period_s")
     cut = config.metrics.transient_cut_s
     out = _Outcome(scenarios, n // log_every + 1, record)
     hh = 0.5 * h
