@@ -4,6 +4,7 @@
                 [--plots DIR] [--json] [--export-trajectory FILE.csv] [--workers N]
     contour-sim stability --config config/simulation.yaml [--controller NAME|all]
     contour-sim ccc-study --config config/simulation.yaml [--path raw|parabolic]
+    contour-sim delay-study --config config/experiment.yaml [--delays 0,0.001,0.002]
     contour-sim campaign --config ... --scenarios N   (see docs/campaign.md)
 
 A bad parameter file exits with status 2 and the loader's message.
@@ -249,6 +250,10 @@ def main(argv: list[str] | None = None) -> int:
             from contour_control.ccc_study import main as study_main
 
             return study_main(argv[1:])
+        if argv and argv[0] == "delay-study":
+            from contour_control.delay_study import main as delay_main
+
+            return delay_main(argv[1:])
         if argv and argv[0] == "campaign":
             from contour_control.campaign.cli import main as campaign_main
 

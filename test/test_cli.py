@@ -97,3 +97,42 @@ def test_plots_are_written(tmp_path: Path, path: str, capsys) -> None:
     for figure in ("joint_tracking", "joint_errors", "contour", "contour_error", "torque"):
         assert f"{path}_{figure}.png" in names
     assert all(p.stat().st_size > 10_000 for p in out_dir.glob("*.png"))
+
+
+EXPERIMENT = Path(__file__).resolve().parents[1] / "config" / "experiment.yaml"
+
+
+def test_delay_study_on_path_figure_is_contour_sims_steady_figure() -> None:
+    from contour_control.delay_study import run_study
+    from contour_control.params import load_config
+    from contour_control.runs import run_one, with_step
+
+    config = load_config(EXPERIMENT)
+    (row,) = run_study(config, ["antsmc"], 1e-3, [0.0], 1.0, 1)
+    sim = with_step(config.simulation, "sampled", 1e-3, 1e-4)
+    plain = run_one(config, "raw", "antsmc", sim).metrics  # the file's duration, no hold
+    assert row.stable
+    assert row.steady_rms_contour_error_m == pytest.approx(
+        plain.steady_rms_contour_error_m, rel=1e-12)
+
+
+def test_delay_study_shows_the_chattering_a_loop_delay_brings() -> None:
+    """The experiment gains, NTSMC at 1 kHz: quiet at rest without delay, at its torque limit
+    and jumping between limits with a 1 ms sample -> torque delay (docs/results.md)."""
+    from contour_control.delay_study import run_study
+    from contour_control.params import load_config
+
+    config = load_config(EXPERIMENT)
+    quiet, delayed = run_study(config, ["ntsmc"], 1e-3, [0.0, 1e-3], 1.5, 2)
+    assert (quiet.delay_s, delayed.delay_s) == (0.0, 1e-3)
+    assert quiet.rest_share_at_limit == 0.0 and quiet.rest_share_torque_jumps == 0.0
+    assert delayed.rest_share_at_limit > 0.3 and delayed.rest_share_torque_jumps > 0.1
+    assert delayed.steady_rms_contour_error_m > quiet.steady_rms_contour_error_m
+
+
+def test_delay_study_rejects_a_delay_off_the_sub_step_grid(capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["delay-study", "--config", str(EXPERIMENT), "--control-period", "1e-3",
+              "--delays", "0,0.00015"])
+    assert info.value.code == 2
+    assert "--delays: 0.00015 s is not a whole number of plant sub-steps" in capsys.readouterr().err
