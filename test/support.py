@@ -1,4 +1,5 @@
-"""Shared test helpers: simple trajectories, the paper's gains built in code, and run settings.
+"""Shared test helpers: simple trajectories, the paper's gains built in code, run settings,
+and a stepped clock for the device simulators.
 
 Nothing here reads a configuration file: the gains are those of Section 5.1 of the paper,
 with the values the paper leaves open chosen below (and named so a test can override them).
@@ -7,6 +8,8 @@ with the values the paper leaves open chosen below (and named so a test can over
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from contour_control.control import (
@@ -196,3 +199,24 @@ class Line:
             t, x, y, vx, vy, 0.0, 0.0, q1, q2, dq1, dq2, ddq1, ddq2,
             kind=LINE, cx=-uy, cy=ux,
         )  # fmt: skip
+
+
+class StepClock:
+    """A device simulator's clock, stepped by the test (a monotonic time source): its
+    watchdogs fire only when a test steps it, never because a loaded machine stalled."""
+
+    def __init__(self) -> None:
+        self.t = 1000.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def wait_for(predicate: Callable[[], bool], timeout_s: float = 5.0) -> bool:
+    """Poll ``predicate`` every millisecond until it holds (True) or ``timeout_s`` passes."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.001)
+    return True

@@ -10,6 +10,7 @@ import time
 import can
 import pytest
 from canopen.sdo.exceptions import SdoAbortedError
+from support import StepClock, wait_for
 
 from contour_control.model.two_link import gravity
 from hardware_bridge import Bridge, SafetyLayer, load_bridge_config
@@ -24,25 +25,6 @@ from hardware_bridge.simulators.cia402 import DrivePairSimulator
 
 _channels = itertools.count()
 HEARTBEAT_S = 0.2
-
-
-class StepClock:
-    """The drives' clock, stepped by the test (a monotonic time source)."""
-
-    def __init__(self) -> None:
-        self.t = 1000.0
-
-    def __call__(self) -> float:
-        return self.t
-
-
-def wait_for(predicate, timeout_s=5.0):
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.001)
-    return True
 
 
 def sim_checks_after_now(sim):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import time
 
 import pytest
+from support import StepClock, wait_for
 
 from contour_control.model.two_link import gravity
 from hardware_bridge import Bridge, SafetyLayer, load_bridge_config
@@ -17,16 +17,6 @@ from hardware_bridge.protocol import MSG_TORQUE, PAYLOADS, STATUS_RX_ERROR, enco
 from hardware_bridge.simulators.motion_card import MotionCardSimulator
 
 WATCHDOG_MS = 100
-
-
-class StepClock:
-    """The card's clock, stepped by the test (a monotonic time source)."""
-
-    def __init__(self) -> None:
-        self.t = 1000.0
-
-    def __call__(self) -> float:
-        return self.t
 
 
 def serial_config(card_watchdog_ms=60000, **safety):
@@ -40,15 +30,6 @@ def serial_config(card_watchdog_ms=60000, **safety):
     sec["backend"]["serial"].update(response_timeout_s=0.2, card_watchdog_ms=card_watchdog_ms)
     sec["safety"].update(safety)
     return load_bridge_config(sec, "test")
-
-
-def wait_for(predicate, timeout_s=5.0):
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.001)
-    return True
 
 
 def card_checks_after_now(card):
