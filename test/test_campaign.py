@@ -22,7 +22,7 @@ from contour_control.campaign import (
 from contour_control.campaign.batch import BatchResult
 from contour_control.campaign.cli import EXAMPLE_CAMPAIGN, main, trajectories_for
 from contour_control.campaign.progress import ProgressBar
-from contour_control.campaign.report import paired_change
+from contour_control.campaign.report import drivers, paired_change, spearman
 from contour_control.control import CONTROLLER_TYPES, make_controller
 from contour_control.metrics import compute_metrics
 from contour_control.model.two_link import TwoLinkParams, inverse_kinematics
@@ -520,3 +520,27 @@ def test_cli_bad_campaign_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[
     camp.write_text("campaign:\n  uncertainty_scale: {uniform: [2.0, 1.0]}\n")
     assert main(["--config", str(params), "--campaign", str(camp), "--workers", "1"]) == 2
     assert "campaign.uncertainty_scale.uniform" in capsys.readouterr().err
+
+
+def test_spearman_is_a_rank_correlation_with_averaged_ties() -> None:
+    x = np.array([0.3, -1.0, 2.0, 5.0, 0.1])
+    assert spearman(x, x**3) == pytest.approx(1.0)
+    assert spearman(x, -np.exp(x)) == pytest.approx(-1.0)
+    # ties: ranks of [1, 1, 2, 3] are [0.5, 0.5, 2, 3]
+    a, b = np.array([1.0, 1.0, 2.0, 3.0]), np.array([4.0, 3.0, 2.0, 1.0])
+    ra, rb = np.array([0.5, 0.5, 2.0, 3.0]), np.array([3.0, 2.0, 1.0, 0.0])
+    assert spearman(a, b) == pytest.approx(np.corrcoef(ra, rb)[0, 1])
+    assert math.isnan(spearman(np.ones(5), x))
+
+
+def test_drivers_name_the_sampled_factor_that_sets_the_figure(base: Config) -> None:
+    scenarios = parse_campaign(SPEC, "test").sample(base, 30)
+    ok = STATUS_NAMES.index("completed")
+    steady = scenarios.uncertainty_scale**2 + 1e-3
+    result = _batch(list(steady), list(steady), [ok] * 30)
+    found = drivers(result, scenarios)
+    assert found[0] == {"factor": "uncertainty_scale", "spearman": pytest.approx(1.0)}
+    names = {d["factor"] for d in found}
+    assert "onset_time_s" in names  # one draw shared by both joints: one factor
+    assert "initial_dq_rad_s[0]" in names and "initial_dq_rad_s[1]" not in names  # fixed 0
+    assert all(abs(d["spearman"]) < 0.7 for d in found[1:])

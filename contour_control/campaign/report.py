@@ -16,6 +16,7 @@ from contour_control.campaign.batch import (
     BatchResult,
 )
 from contour_control.campaign.runner import CampaignResult
+from contour_control.campaign.spec import ScenarioSet
 
 
 def distribution(values: np.ndarray) -> dict[str, float]:
@@ -79,6 +80,54 @@ def summarise_pairs(campaign: CampaignResult) -> list[dict[str, Any]]:
     return rows
 
 
+def average_ranks(values: np.ndarray) -> np.ndarray:
+    """Ranks 0 .. n-1 of ``values``, ties given the mean of the ranks they span."""
+    order = np.argsort(values, kind="stable")
+    ranks = np.empty(len(values))
+    ranks[order] = np.arange(len(values), dtype=float)
+    _, group, counts = np.unique(values, return_inverse=True, return_counts=True)
+    return (np.bincount(group, weights=ranks) / counts)[group]
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman's rank correlation of a and b (Pearson's on average ranks); NaN if either is
+    constant or there are fewer than 3 pairs."""
+    if len(a) < 3:
+        return math.nan
+    ra, rb = average_ranks(a), average_ranks(b)
+    ra, rb = ra - ra.mean(), rb - rb.mean()
+    denominator = math.sqrt(float(np.dot(ra, ra) * np.dot(rb, rb)))
+    return float(np.dot(ra, rb) / denominator) if denominator > 0.0 else math.nan
+
+
+def sampled_factors(scenarios: ScenarioSet) -> dict[str, np.ndarray]:
+    """The sampled quantities that vary across the set, one column each (per joint as
+    ``name[j]``; a draw shared by both joints once, as ``name``)."""
+    out: dict[str, np.ndarray] = {}
+    for name, values in scenarios.__dict__.items():
+        if name == "index":
+            continue
+        columns = [values] if values.ndim == 1 else [values[:, 0], values[:, 1]]
+        if len(columns) == 2 and np.array_equal(columns[0], columns[1]):
+            columns = columns[:1]
+        for j, col in enumerate(columns):
+            if np.ptp(col) > 0.0:
+                out[name if len(columns) == 1 else f"{name}[{j}]"] = col
+    return out
+
+
+def drivers(result: BatchResult, scenarios: ScenarioSet,
+            figure: str = "steady_rms_contour_error_m") -> list[dict[str, Any]]:
+    """Spearman's correlation of ``figure`` with every varying sampled factor over the
+    completed runs, strongest first: which draws make a controller's runs good or bad."""
+    ok = result.stable & np.isfinite(getattr(result, figure))
+    y = getattr(result, figure)[ok]
+    rows = [{"factor": name, "spearman": spearman(col[ok], y)}
+            for name, col in sampled_factors(scenarios).items()]
+    return sorted(rows, key=lambda r: -abs(r["spearman"]) if math.isfinite(r["spearman"])
+                  else 0.0)
+
+
 def summarise(campaign: CampaignResult, max_unstable: int = 20) -> list[dict[str, Any]]:
     """One row per (controller, path): figures, fractions and the first unstable runs."""
     rows = []
@@ -104,6 +153,7 @@ def summarise(campaign: CampaignResult, max_unstable: int = 20) -> list[dict[str
                 "steady_rms_joint_error_rad": [
                     distribution(r.steady_rms_joint_error_rad[:, j]) for j in (0, 1)
                 ],
+                "steady_rms_contour_error_drivers": drivers(r, campaign.scenarios),
                 "worst_scenario": None if worst is None else campaign.scenarios.as_dict(worst),
                 "unstable_runs": [
                     {
@@ -122,7 +172,8 @@ def format_table(
     rows: list[dict[str, Any]], pairs: list[dict[str, Any]], transient_cut_s: float
 ) -> str:
     """The summary as fixed-width text tables: whole-run figures (mm, mrad), the figures after
-    the transient (um, mrad), and the paired CCC changes of :func:`summarise_pairs`."""
+    the transient (um, mrad), their strongest drivers, and the paired CCC changes of
+    :func:`summarise_pairs`."""
     head = (
         f"{'controller':<12}{'path':<11}{'runs':>6}  {'RMS contour error [mm]':^26}"
         f"{'RMS e1 [mrad]':^26}{'RMS e2 [mrad]':^26}{'unstable':>9}{'bound':>7}"
@@ -154,6 +205,12 @@ def format_table(
             for c in row["steady_rms_joint_error_rad"]
         )
         lines.append(f"{row['controller']:<12}{row['path']:<11}{row['scenarios']:>6}  {figs}")
+    lines += ["", "what drives the steady RMS contour error (Spearman rank correlation with the "
+              "sampled factors, strongest three)"]
+    for row in rows:
+        top = "  ".join(f"{d['factor']} {d['spearman']:+.2f}"
+                        for d in row["steady_rms_contour_error_drivers"][:3])
+        lines.append(f"{row['controller']:<12}{row['path']:<11}  {top}")
     if pairs:
         lines += ["", "contour compensation, scenario by scenario (CCC run / joint controller "
                   "alone - 1, where both completed)",
