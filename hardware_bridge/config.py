@@ -36,6 +36,11 @@ CAN_OP_MODE_CODES = {"cst": 10, "pt": 4}
 #: CiA 402 abort connection option codes (0x6007) for ``backend.can.comm_loss_action``.
 COMM_LOSS_ACTION_CODES = {"fault": 1, "disable_voltage": 2, "quick_stop": 3}
 COMM_LOSS_ACTIONS = tuple(COMM_LOSS_ACTION_CODES)
+CAN_INTERFACES = ("socketcan", "virtual", "pcan", "kvaser", "ixxat", "vector", "slcan",
+                  "gs_usb")
+"""python-can interfaces accepted for ``backend.can.interface``: local adapters and the
+in-process ``virtual`` bus (tests). Network interfaces (socketcand and the IP ones) are
+refused: they would carry the arm's torques beyond this machine."""
 #: A device-side timeout (card watchdog, drive heartbeat consumer) spans at least this many
 #: control periods, so that a healthy cycle never trips it.
 MIN_DEVICE_TIMEOUT_PERIODS = 10
@@ -410,8 +415,10 @@ def _load_can(sec: Section) -> CanConfig:
     if abs(ms - round(ms)) > 1e-6 or not 1 <= round(ms) <= 65535:
         raise sec.error("heartbeat_timeout_s", "must be a whole number of milliseconds from "
                         f"0.001 to 65.535 s (0x1016 holds u16 ms), got {cfg.heartbeat_timeout_s}")
-    if cfg.interface == "udp_multicast":
-        raise sec.error("interface", "udp_multicast leaves the machine; use socketcan or virtual")
+    if cfg.interface not in CAN_INTERFACES:
+        raise sec.error("interface", f"must be one of {list(CAN_INTERFACES)}, got "
+                        f"{cfg.interface!r} (local buses only: python-can's network "
+                        "interfaces would carry the arm's torques beyond this machine)")
     sec.check_unknown()
     return cfg
 

@@ -37,7 +37,7 @@ def test_example_section_loads_and_dotted_keys_are_equivalent():
 @pytest.mark.parametrize(("path", "value", "key"), [
     (("backend", "type"), "ethercat", "backend.type"),
     (("backend", "can", "node_ids"), [1, 200], "backend.can.node_ids[1]"),
-    (("backend", "can", "interface"), "udp_multicast", "backend.can.interface"),
+    (("backend", "can", "interface"), "socketcand", "backend.can.interface"),
     (("backend", "can", "bogus"), 1, "backend.can.bogus"),
     (("backend", "drive", "polarity"), [1, 0], "backend.drive.polarity[1]"),
     (("backend", "sim", "substeps"), 0, "backend.sim.substeps"),
