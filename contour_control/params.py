@@ -163,9 +163,16 @@ class PlantConfig:
     uncertainty_scale: float
     fault: ActuatorFault
 
+    @property
+    def effective_torque_limit_nm(self) -> tuple[float, float]:
+        """The actuator limit the plant applies [N m]: ``torque_limit_nm`` if
+        ``torque_saturation``, else unlimited (inf, inf)."""
+        return self.torque_limit_nm if self.torque_saturation else (math.inf, math.inf)
+
     def build(self, arm: TwoLinkParams) -> Plant:
-        limit = self.torque_limit_nm if self.torque_saturation else (math.inf, math.inf)
-        return Plant(arm, self.coriolis, self.uncertainty_scale, self.fault, limit)
+        """The simulated plant on the true ``arm``."""
+        return Plant(arm, self.coriolis, self.uncertainty_scale, self.fault,
+                     self.effective_torque_limit_nm)  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)

@@ -142,3 +142,12 @@ def test_invalid_yaml(tmp_path: Path) -> None:
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="cannot read"):
         load_config(tmp_path / "nope.yaml")
+
+
+@pytest.mark.parametrize("saturation", [True, False])
+def test_plant_torque_limit_applies_only_with_saturation(tmp_path: Path, saturation: bool) -> None:
+    data = _with("bridge_node", "plant.torque_saturation", saturation)
+    config = load_config(_write(tmp_path, data))
+    limit = config.plant.torque_limit_nm if saturation else (float("inf"), float("inf"))
+    assert config.plant.effective_torque_limit_nm == limit
+    assert config.plant.build(config.arm.params).torque_limit_nm == limit

@@ -17,7 +17,6 @@ online at the log samples, so no time series is kept unless ``record=True``.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, fields
@@ -235,7 +234,6 @@ class _Working:
         ]
         self.model = ArmArrays.from_params(models)
         pc = config.plant
-        limit = pc.torque_limit_nm if pc.torque_saturation else (math.inf, math.inf)
         fault = FaultArrays(
             scenarios.onset_time_s, scenarios.evolution_rate_per_s, scenarios.magnitude_scale
         )
@@ -244,7 +242,7 @@ class _Working:
             pc.coriolis,
             np.asarray(scenarios.uncertainty_scale, float),
             fault,
-            limit,
+            pc.effective_torque_limit_nm,
         )
         self.ctrl: BatchController = make_batch_controller(
             config.controller, self.model, controller_type
