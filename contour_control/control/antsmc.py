@@ -20,7 +20,7 @@ from contour_control.control.smc_terms import (
     reaching_term,
     sliding_variables,
 )
-from contour_control.model.two_link import TwoLinkParams, inertia
+from contour_control.model.two_link import TwoLinkParams
 from contour_control.reference import ReferenceSample
 
 ADAPTIVE_LAWS = ("lyapunov", "paper")
@@ -37,6 +37,8 @@ class ANTSMCGains:
     switching_gain : what the undefined k-hat of eq (26) is: "upsilon" (k-hat_i = upsilon_i,
         K-hat already compensates K) or "estimate_norm" (k-hat_i = ||K-hat|| + upsilon_i, the
         adaptive counterpart of k = ||K||_max + upsilon in eq 20).
+    switching_norm : reading of |s| in the reaching term of eq (26), "elementwise" or
+        "euclidean" (:func:`~contour_control.control.smc_terms.reaching_term`).
     estimate_limit_nm : projection bound |K-hat_i| <= limit_i against estimator drift.
     """
 
@@ -68,7 +70,7 @@ class ANTSMC(JointController):
     ) -> tuple[float, float, tuple[float, ...]]:
         g = self.gains
         s1, s2, n1, n2 = sliding_variables(self._surface, q, dq, ref)
-        u1, u2, _ = equivalent_control(
+        u1, u2, (m11, m12, m22) = equivalent_control(
             self.model, self.coriolis_variant, q, dq, ref, s1, s2, n1, n2
         )
         w1, w2 = reaching_term(s1, s2, g.switching_norm)
@@ -77,7 +79,6 @@ class ANTSMC(JointController):
         tau1 = u1 + k1 - (extra + g.upsilon[0]) * w1
         tau2 = u2 + k2 - (extra + g.upsilon[1]) * w2
         if self._paper_law:
-            m11, m12, m22 = inertia(self.model, q[1])
             det = m11 * m22 - m12 * m12
             dk = (g.xi * (m22 * s1 - m12 * s2) / det, g.xi * (m11 * s2 - m12 * s1) / det)
         else:

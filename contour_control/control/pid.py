@@ -1,4 +1,5 @@
-"""The paper's baseline: independent joint PID with integrator clamping (Section 5.1)."""
+"""The paper's baseline (gains in Section 5.1): independent joint PID on e = q - q_d (eq 10),
+with an integrator clamp the paper does not have (docs/model.md, section 11)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from contour_control.reference import ReferenceSample
 class PIDGains:
     """tau = -(kp e + ki int(e) + kd de) per joint, e = q - q_d (eq 10).
 
-    ``integral_limit`` clamps |int(e_i)| [rad s] (anti-windup).
+    ``integral_limit`` clamps |int(e_i)| [rad s] (anti-windup; not in the paper).
     """
 
     kp: Vec2

@@ -57,7 +57,8 @@ def equivalent_control(
     n1: float,
     n2: float,
 ) -> tuple[float, float, tuple[float, float, float]]:
-    """u_eq without the uncertainty term, and M(q) as (M11, M12, M22) for callers that need it."""
+    """u_eq of eq (17) without the unknown K, and M(q) as (M11, M12, M22) for callers that need
+    it (the paper's adaptive law, eq 25)."""
     m11, m12, m22 = inertia(model, q[1])
     c11, c12, c21, c22 = coriolis(model, q[1], dq[0], dq[1], coriolis_variant)
     g1, g2 = gravity(model, q[0], q[1])
