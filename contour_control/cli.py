@@ -102,14 +102,15 @@ def run_json(run: Run) -> dict:
     }
 
 
-def _json_safe(obj: object) -> object:
-    """NaN is not JSON: diverged figures become null."""
+def json_safe(obj: object) -> object:
+    """``obj`` with every non-finite float (in nested dicts, lists and tuples) as None: NaN is
+    not JSON, so diverged figures become null. Shared by every ``contour-sim`` command."""
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_json_safe(v) for v in obj]
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
     return obj
 
 
@@ -157,7 +158,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         write_trajectory_csv(args.export_trajectory, trajectory_for(config, paths[-1]),
                              config.simulation.log_period_s)  # fmt: skip
     if args.json:
-        print(json.dumps({"results": _json_safe([run_json(r) for r in runs])}, indent=2))
+        print(json.dumps({"results": json_safe([run_json(r) for r in runs])}, indent=2))
     else:
         for path in paths:
             selected = [r for r in runs if r.path == path]
@@ -226,7 +227,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
             for c, m, p, r in found
         ]  # fmt: skip
         print(json.dumps({"config": str(args.config), "path": args.path,
-                          "stability": _json_safe(records)}, indent=2))  # fmt: skip
+                          "stability": json_safe(records)}, indent=2))  # fmt: skip
         return 0
     print(f"Stability map of {args.config} ({args.path} path); candidates "
           + ", ".join(f"{p:g}" for p in STABILITY_PERIODS_S) + " s")  # fmt: skip
@@ -234,8 +235,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
           f"{'steady RMS eps there [m]':>26}")  # fmt: skip
     for c, m, p, r in found:
         step = f"{p:g}" if math.isfinite(p) else "none"
-        label = "sampled" if m == "sampled" else "continuous"
-        print(f"{c:<12} {label:<11} {step:>24} {_fmt_e(r.metrics.steady_rms_contour_error_m):>26}")
+        print(f"{c:<12} {m:<11} {step:>24} {_fmt_e(r.metrics.steady_rms_contour_error_m):>26}")
     print("sampled: control period with zero-order hold (plant sub-stepped <= 1e-4 s); "
           "continuous: RK4 integration step with the controller at every stage.")
     return 0

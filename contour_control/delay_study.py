@@ -22,13 +22,15 @@ import argparse
 import json
 import math
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from contour_control.cli import json_safe
 from contour_control.control.factory import CONTROLLER_TYPES, PAPER_CONTROLLERS
 from contour_control.params import Config, load_config
 from contour_control.runs import Run, run_one, with_step
+from contour_control.simulation import whole_steps
 
 DEFAULT_DELAYS_S = (0.0, 5e-4, 1e-3, 2e-3)
 SETTLE_S = 0.5
@@ -139,15 +141,16 @@ def main(argv: list[str]) -> int:
         p.error(f"--hold-s must be longer than {SETTLE_S:g} s, got {args.hold_s!r}")
     step = with_step(config.simulation, "sampled", period, 1e-4).integration_step_s
     for d in args.delays:
-        if abs(d / step - round(d / step)) > 1e-9 * max(1.0, d / step):
+        try:
+            whole_steps(d, step, "--delays", minimum=0)
+        except ValueError:
             p.error(f"--delays: {d:g} s is not a whole number of plant sub-steps ({step:g} s)")
     controllers = list(PAPER_CONTROLLERS) if args.controller == "all" else [args.controller]
     rows = run_study(config, controllers, period, args.delays, args.hold_s, args.workers)
     if args.json:
-        records = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                    for k, v in r.__dict__.items()} for r in rows]
         print(json.dumps({"config": args.config, "control_period_s": period,
-                          "hold_s": args.hold_s, "results": records}, indent=2))
+                          "hold_s": args.hold_s, "results": json_safe([asdict(r) for r in rows])},
+                         indent=2))
     else:
         print(format_study(rows, config, period, args.hold_s))
     return 0

@@ -15,18 +15,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 from contour_control.campaign.progress import ProgressBar
 from contour_control.campaign.report import format_table, summarise, summarise_pairs
 from contour_control.campaign.runner import DaskUnavailableError, run_campaign
 from contour_control.campaign.spec import load_campaign
+from contour_control.cli import json_safe
 from contour_control.control.factory import CONTROLLER_TYPES, PAPER_CONTROLLERS
 from contour_control.params import SIMULATION_MODES, Config, ConfigError, load_config
 from contour_control.reference import Trajectory
@@ -145,16 +144,6 @@ def trajectories_for(config: Config, choice: str | None) -> dict[str, Trajectory
     }
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
-
-
 def run_campaign_cli(args: argparse.Namespace) -> int:
     """Run the campaign that ``args`` (from :func:`add_arguments`) describes; print the report."""
     config = load_config(args.config)
@@ -184,7 +173,7 @@ def run_campaign_cli(args: argparse.Namespace) -> int:
     if args.json:
         print(
             json.dumps(
-                _json_safe(
+                json_safe(
                     {
                         "config": str(args.config),
                         "campaign": str(args.campaign),
