@@ -246,8 +246,7 @@ def test_node_schemas_cover_the_loaders() -> None:
     """Vice versa: what the nodes declare is what the owners' loaders accept."""
     import yaml
 
-    from contour_control.nodes.controller_node import load_controller_values
-    from contour_control.nodes.parameters import flatten
+    from contour_control.nodes.parameters import flatten, load_controller_values
 
     path = REPO / "config" / "simulation.yaml"
     data = yaml.safe_load(path.read_text())

@@ -28,14 +28,9 @@ from std_msgs.msg import Float64MultiArray
 
 from contour_control.nodes import parameters as schema
 from contour_control.nodes import ros_common as rc
-from contour_control.nodes.control_core import (
-    ADAPTIVE_FIELDS,
-    CONTOUR_FIELDS,
-    TRACKING_FIELDS,
-    ControlCore,
-)
-from contour_control.nodes.controller_node import load_controller_values
+from contour_control.nodes.control_core import ControlCore
 from contour_control.nodes.loop import ControlLoop
+from contour_control.nodes.parameters import load_controller_values
 from contour_control.nodes.reference_table import decode, encode, sample_trajectory
 from contour_control.params import ConfigError, load_config, node_parameters, read_yaml
 from contour_control.planning import PlanningError, build_trajectory, load_planner_section
@@ -103,12 +98,7 @@ class ComposedNode(Node):
         # actuation topic, where a bridge or a ros2_control rig would apply it
         self.command_pub = self.create_publisher(Float64MultiArray, "~/commands",
                                                  rc.MONITOR_QOS)
-        self.contour_pub = self.create_publisher(Float64MultiArray, "~/contour_error",
-                                                 rc.MONITOR_QOS)
-        self.tracking_pub = self.create_publisher(Float64MultiArray, "~/tracking_error",
-                                                  rc.MONITOR_QOS)
-        self.adaptive_pub = self.create_publisher(Float64MultiArray, "~/adaptive_estimate",
-                                                  rc.MONITOR_QOS)
+        self.monitor = rc.MonitorPublishers(self)
         self.diag_pub = self.create_publisher(rc.DiagnosticArray, "/diagnostics", 10)
         self.create_timer(self.loop.period_s * self.loop.decimation, self._drain)
         self.create_timer(v["node.diagnostics_period_s"], self._publish_diagnostics)
@@ -122,20 +112,13 @@ class ComposedNode(Node):
         self._warned = 0
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validation only (no side effects): the proposed controller set through the loader."""
-        proposed = rc.overlay(self.values, params)
-        try:
-            load_controller_values(schema.subset(proposed, schema.CONTROLLER_PARAMS), SOURCE)
-        except ConfigError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+        return rc.check_controller(self.values, params, SOURCE)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         self.values = rc.overlay(self.values, params)
         names = {p.name for p in params}
-        if names & {s.name for s in schema.CONTROLLER_PARAMS}:
-            config, _ = load_controller_values(
-                schema.subset(self.values, schema.CONTROLLER_PARAMS), SOURCE)
+        config = schema.controller_update(self.values, names, SOURCE)
+        if config is not None:
             self.loop.request_gains(config)
             self.get_logger().info(f"gains updated: {sorted(names)}")
         self.loop.decimation = max(1, int(self.values["node.monitor_decimation"]))
@@ -157,9 +140,7 @@ class ComposedNode(Node):
             self.state_pub.publish(msg)
             if out is not None:
                 self.command_pub.publish(rc.multiarray(self.joint_names, out.tau))
-                self.contour_pub.publish(rc.multiarray(CONTOUR_FIELDS, out.contour))
-                self.tracking_pub.publish(rc.multiarray(TRACKING_FIELDS, out.tracking))
-                self.adaptive_pub.publish(rc.multiarray(ADAPTIVE_FIELDS, out.adaptive))
+                self.monitor.publish(out)
 
     def _publish_diagnostics(self) -> None:
         s = self.loop.stats

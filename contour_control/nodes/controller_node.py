@@ -20,39 +20,18 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from contour_control.control.factory import ControllerConfig
 from contour_control.nodes import parameters as schema
 from contour_control.nodes import ros_common as rc
-from contour_control.nodes.control_core import (
-    ADAPTIVE_FIELDS,
-    CONTOUR_FIELDS,
-    TRACKING_FIELDS,
-    ControlCore,
-    StepOutput,
-)
+from contour_control.nodes.control_core import ControlCore
 from contour_control.nodes.joint_input import JointStateMapper, stamp_ns
+from contour_control.nodes.parameters import load_arm_values, load_controller_values
 from contour_control.nodes.reference_table import ReferenceTableError, decode
-from contour_control.params import ArmConfig, ConfigError, ModelError, Section, load_arm
-from contour_control.params import load_controller as _load_controller
+from contour_control.params import ConfigError
 
 SOURCE = "controller_node parameters"
 TRIGGERS = ("state", "timer")
 REFERENCE_TOPIC = "/planner_node/reference"
 COMMAND_TOPIC = "/effort_controller/commands"
-
-
-def load_arm_values(values: dict[str, Any], source: str) -> ArmConfig:
-    """The ``arm.*`` parameters through the lead's loader."""
-    arm = schema.subset(values, schema.ARM_PARAMS)
-    return load_arm(Section(schema.nest(arm), source))
-
-
-def load_controller_values(
-    values: dict[str, Any], source: str
-) -> tuple[ControllerConfig, ModelError]:
-    """The controller parameters through the lead's loader (raises ConfigError)."""
-    section = schema.nest(schema.subset(values, schema.CONTROLLER_PARAMS))
-    return _load_controller(Section(section, source))
 
 
 class ControllerNode(Node):
@@ -80,12 +59,7 @@ class ControllerNode(Node):
 
         self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
                                                  rc.COMMAND_QOS)
-        self.contour_pub = self.create_publisher(Float64MultiArray, "~/contour_error",
-                                                 rc.MONITOR_QOS)
-        self.tracking_pub = self.create_publisher(Float64MultiArray, "~/tracking_error",
-                                                  rc.MONITOR_QOS)
-        self.adaptive_pub = self.create_publisher(Float64MultiArray, "~/adaptive_estimate",
-                                                  rc.MONITOR_QOS)
+        self.monitor = rc.MonitorPublishers(self)
         self.diag_pub = self.create_publisher(rc.DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "/joint_states", self._on_state, rc.CONTROL_QOS)
         self.create_subscription(Float64MultiArray, REFERENCE_TOPIC, self._on_reference,
@@ -144,12 +118,7 @@ class ControllerNode(Node):
         self.command_pub.publish(rc.command_message(self.arm.joint_names, out.tau, ns))
         self.commands_sent += 1
         if not repeat and self.core.counters.steps % self.decimation == 0:
-            self._publish_monitoring(out)
-
-    def _publish_monitoring(self, out: StepOutput) -> None:
-        self.contour_pub.publish(rc.multiarray(CONTOUR_FIELDS, out.contour))
-        self.tracking_pub.publish(rc.multiarray(TRACKING_FIELDS, out.tracking))
-        self.adaptive_pub.publish(rc.multiarray(ADAPTIVE_FIELDS, out.adaptive))
+            self.monitor.publish(out)
 
     def _publish_diagnostics(self) -> None:
         c = self.core.counters
@@ -176,19 +145,13 @@ class ControllerNode(Node):
 
     # ---------------------------------------------------------------- parameters
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validation only (no side effects): the whole proposed set through the loader."""
-        proposed = rc.overlay(self.values, params)
-        try:
-            load_controller_values(proposed, SOURCE)
-        except ConfigError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+        return rc.check_controller(self.values, params, SOURCE)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         self.values = rc.overlay(self.values, params)
         names = {p.name for p in params}
-        if names & {s.name for s in schema.CONTROLLER_PARAMS}:
-            config, _ = load_controller_values(self.values, SOURCE)
+        config = schema.controller_update(self.values, names, SOURCE)
+        if config is not None:
             self.core.set_gains(config)
             self.get_logger().info(f"gains updated: {sorted(names)}")
         self.decimation = int(self.values["node.monitor_decimation"])

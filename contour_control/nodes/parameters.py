@@ -3,10 +3,12 @@
 Each node declares exactly the parameters of its schema with a ``ParameterDescriptor``
 (type, description, range, read-only) and hands the values, nested by their dots, to the
 owner's loader (``contour_control.params``, ``contour_control.planning``,
-``hardware_bridge.config``), which validates them as it does for the ROS-free CLI. A spec
-without a default is taken from the parameter file; an optional one that the file does not
-set is left out, so the loader's default applies. ``node.*`` parameters belong to the node
-shell itself (loop trigger, rates, decimation) and have defaults here.
+``hardware_bridge.config``), which validates them as it does for the ROS-free CLI
+(:func:`load_arm_values`, :func:`load_controller_values` and :func:`controller_update` do it
+for the arm and controller sections). A spec without a default is taken from the parameter
+file; an optional one that the file does not set is left out, so the loader's default
+applies. ``node.*`` parameters belong to the node shell itself (loop trigger, rates,
+decimation) and have defaults here.
 
 The bridge's ``backend.*`` and ``safety.*`` specs are derived from the bridge helper's
 config dataclasses, so they follow that module when it changes.
@@ -19,6 +21,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from contour_control.control.factory import ControllerConfig
+from contour_control.params import ArmConfig, ModelError, Section, load_arm, load_controller
 from hardware_bridge.config import (
     CanConfig,
     DriveConfig,
@@ -130,6 +134,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
               "controller model inertias / true inertias", True),
 )
 """The lead's ``controller_node`` keys (contour_control.params.load_controller)."""
+_CONTROLLER_NAMES = frozenset(s.name for s in CONTROLLER_PARAMS)
 
 PLANNER_NODE_PARAMS: tuple[ParamSpec, ...] = ()
 
@@ -305,3 +310,26 @@ def to_plain(value: Any) -> Any:
     if isinstance(value, (str, bool, int, float)) or value is None:
         return value
     return list(value)
+
+
+def load_arm_values(values: Mapping[str, Any], source: str) -> ArmConfig:
+    """The ``arm.*`` parameters (dotted names) through the lead's loader (raises ConfigError)."""
+    return load_arm(Section(nest(subset(values, ARM_PARAMS)), source))
+
+
+def load_controller_values(
+    values: Mapping[str, Any], source: str
+) -> tuple[ControllerConfig, ModelError]:
+    """The controller parameters (dotted names) through the lead's loader (raises
+    ConfigError); other entries of ``values`` are ignored."""
+    return load_controller(Section(nest(subset(values, CONTROLLER_PARAMS)), source))
+
+
+def controller_update(values: Mapping[str, Any], changed: Iterable[str], source: str
+                      ) -> ControllerConfig | None:
+    """After an accepted parameter change: the controller configuration to swap in when one
+    of the ``changed`` names is a controller parameter, else None (nothing to rebuild)."""
+    if _CONTROLLER_NAMES.isdisjoint(changed):
+        return None
+    return load_controller_values(values, source)[0]
+

@@ -21,7 +21,7 @@ from std_msgs.msg import Float64MultiArray
 from contour_control.model.two_link import TwoLinkParams
 from contour_control.nodes import parameters as schema
 from contour_control.nodes import ros_common as rc
-from contour_control.nodes.controller_node import load_arm_values
+from contour_control.nodes.parameters import load_arm_values
 from contour_control.nodes.reference_table import encode, sample_trajectory
 from contour_control.params import ConfigError
 from contour_control.planning import PlanningError, build_trajectory, load_planner_section

@@ -10,15 +10,27 @@ import rclpy
 import rclpy.executors
 import rclpy.logging
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from contour_control.nodes import parameters as schema
+from contour_control.nodes.control_core import (
+    ADAPTIVE_FIELDS,
+    CONTOUR_FIELDS,
+    TRACKING_FIELDS,
+    StepOutput,
+)
 from contour_control.nodes.joint_input import stamp_tag
 from contour_control.nodes.parameters import ParamSpec
 from contour_control.nodes.reference_table import EncodedTable
@@ -178,6 +190,37 @@ def overlay(values: Mapping[str, Any], changes: Sequence[Parameter]) -> dict[str
         else:
             out[p.name] = schema.to_plain(p.value)
     return out
+
+
+def check_controller(values: Mapping[str, Any], changes: Sequence[Parameter], source: str
+                     ) -> SetParametersResult:
+    """The on-set check of a node with the controller parameters, without side effects: the
+    whole proposed set through the lead's loader; a ConfigError rejects the change with its
+    message (the old gains stay)."""
+    try:
+        schema.load_controller_values(overlay(values, changes), source)
+    except ConfigError as exc:
+        return SetParametersResult(successful=False, reason=str(exc))
+    return SetParametersResult(successful=True)
+
+
+class MonitorPublishers:
+    """The monitoring topics of a node running ControlCore, in its namespace (MONITOR_QOS):
+    ``~/contour_error``, ``~/tracking_error`` and ``~/adaptive_estimate``."""
+
+    def __init__(self, node: Node) -> None:
+        def publisher(topic: str) -> Publisher:
+            return node.create_publisher(Float64MultiArray, topic, MONITOR_QOS)
+
+        self.contour = publisher("~/contour_error")
+        self.tracking = publisher("~/tracking_error")
+        self.adaptive = publisher("~/adaptive_estimate")
+
+    def publish(self, out: StepOutput) -> None:
+        """One step's monitoring values, one message per topic."""
+        self.contour.publish(multiarray(CONTOUR_FIELDS, out.contour))
+        self.tracking.publish(multiarray(TRACKING_FIELDS, out.tracking))
+        self.adaptive.publish(multiarray(ADAPTIVE_FIELDS, out.adaptive))
 
 
 def multiarray(fields: Sequence[str], values: Sequence[float]) -> Float64MultiArray:
