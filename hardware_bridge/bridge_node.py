@@ -32,7 +32,7 @@ from contour_control.nodes.bridge_core import FreeRunSequencer, LockstepSequence
 from contour_control.nodes.joint_input import answered_stamp_ns
 from contour_control.params import ConfigError
 from hardware_bridge.backends import make_backend
-from hardware_bridge.backends.base import BackendError, JointSample, shutdown
+from hardware_bridge.backends.base import BackendError, JointSample
 from hardware_bridge.bridge import Bridge
 from hardware_bridge.config import BridgeConfig, load_bridge_config
 from hardware_bridge.safety import SafetyLayer
@@ -124,20 +124,16 @@ class BridgeNode(LifecycleNode):
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._stop()
-        if self.bridge is not None:
-            shutdown_safe(self.bridge)
-        self._release()
-        return TransitionCallbackReturn.SUCCESS
+        return self._teardown()
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._stop()
-        if self.bridge is not None:
-            shutdown_safe(self.bridge)
-        self._release()
-        return TransitionCallbackReturn.SUCCESS
+        return self._teardown()
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._teardown()
+
+    def _teardown(self) -> TransitionCallbackReturn:
+        """Cleanup, shutdown and error processing: zero torque, disable, close, release."""
         self._stop()
         if self.bridge is not None:
             shutdown_safe(self.bridge)
@@ -247,7 +243,7 @@ class BridgeNode(LifecycleNode):
 def shutdown_safe(bridge: Bridge) -> None:
     """Zero torque, disable, close; never raises."""
     try:
-        shutdown(bridge.backend)
+        bridge.stop()
     except Exception as exc:  # shutting down must not fail
         rclpy.logging.get_logger("bridge_node").error(f"shutdown: {exc}")
 
