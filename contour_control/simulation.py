@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -72,6 +73,42 @@ def whole_steps(period: float, step: float, name: str, minimum: int = 1) -> int:
     if n < minimum or abs(n * step - period) > 1e-9 * max(period, step):
         raise ValueError(f"{name} ({period}) is not a whole multiple of the step ({step})")
     return n
+
+
+class SampledSteps(NamedTuple):
+    """The step counts of a sampled run (:func:`sampled_steps`)."""
+
+    n_sub: int
+    """Plant (RK4) sub-steps per control period."""
+    n_ctrl: int
+    """Control periods in the run (the controller runs n_ctrl + 1 times, at both ends)."""
+    log_every: int
+    """Control periods per log sample."""
+    n_delay: int
+    """Sub-steps from a sample to its torque acting (``command_delay_s``)."""
+
+
+def sampled_steps(config: SimulationConfig) -> SampledSteps:
+    """The step counts of ``config`` in sampled mode; ValueError naming a period that is not
+    a whole multiple of its step."""
+    tc = config.control_period_s
+    h = config.integration_step_s
+    return SampledSteps(
+        n_sub=whole_steps(tc, h, "control_period_s"),
+        n_ctrl=round(config.duration_s / tc),
+        log_every=whole_steps(config.log_period_s, tc, "log_period_s"),
+        n_delay=whole_steps(config.command_delay_s, h, "command_delay_s", minimum=0),
+    )
+
+
+def continuous_steps(config: SimulationConfig) -> tuple[int, int]:
+    """(integration steps in the run, integration steps per log sample) of ``config`` in
+    continuous mode; ValueError for a command delay (the controller acts at every RK4 stage)
+    or a log period that is not a whole multiple of the step."""
+    if config.command_delay_s:
+        raise ValueError("command_delay_s must be 0 in continuous mode (use mode: sampled)")
+    h = config.integration_step_s
+    return round(config.duration_s / h), whole_steps(config.log_period_s, h, "log_period_s")
 
 
 class _Log:
@@ -143,7 +180,7 @@ def simulate(
     """Run the closed loop from ``config.initial_*`` for ``config.duration_s``.
 
     ``grid`` may hold a precomputed :func:`reference_grid` with the spacing this mode needs
-    (``half_step(config)``); it saves resampling the trajectory when several controllers run
+    (:func:`grid_spacing`); it saves resampling the trajectory when several controllers run
     on the same reference.
     """
     controller.reset()
@@ -170,10 +207,7 @@ def _simulate_sampled(
 ) -> SimulationResult:
     tc = config.control_period_s
     h = config.integration_step_s
-    n_sub = whole_steps(tc, h, "control_period_s")
-    n_ctrl = round(config.duration_s / tc)
-    log_every = whole_steps(config.log_period_s, tc, "log_period_s")
-    n_delay = whole_steps(config.command_delay_s, h, "command_delay_s", minimum=0)
+    n_sub, n_ctrl, log_every, n_delay = sampled_steps(config)
     if grid is None:
         grid = reference_grid(trajectory, tc, n_ctrl + 1)
     log = _Log(n_ctrl // log_every + 1)
@@ -212,10 +246,7 @@ def _simulate_continuous(
     grid: list[ReferenceSample] | None,
 ) -> SimulationResult:
     h = config.integration_step_s
-    if config.command_delay_s:
-        raise ValueError("command_delay_s must be 0 in continuous mode (use mode: sampled)")
-    n = round(config.duration_s / h)
-    log_every = whole_steps(config.log_period_s, h, "log_period_s")
+    n, log_every = continuous_steps(config)
     if grid is None:
         grid = reference_grid(trajectory, 0.5 * h, 2 * n + 1)
     log = _Log(n // log_every + 1)

@@ -40,9 +40,10 @@ from contour_control.reference import Trajectory
 from contour_control.simulation import (
     MAX_JOINT_ERROR_RAD,
     MAX_SPEED_RAD_S,
+    continuous_steps,
     grid_spacing,
     reference_grid,
-    whole_steps,
+    sampled_steps,
 )
 
 COMPLETED, NON_FINITE, SPEED_BOUND, JOINT_ERROR_BOUND = 0, 1, 2, 3
@@ -363,8 +364,8 @@ def simulate_batch(
     w = _Working(config, scenarios, controller_type)
     rows = grid.rows()
     if sim.mode == "continuous":
-        return _continuous(config, w, rows, scenarios, record, progress)
-    return _sampled(config, w, rows, scenarios, record, progress)
+        return _continuous(w, rows, scenarios, record, progress)
+    return _sampled(w, rows, scenarios, record, progress)
 
 
 class _Ticker:
@@ -388,7 +389,6 @@ class _Ticker:
 
 
 def _sampled(
-    config: Config,
     w: _Working,
     rows: list[RefRow],
     scenarios: ScenarioSet,
@@ -396,14 +396,11 @@ def _sampled(
     progress: Progress | None,
 ) -> BatchResult:
     """Mirrors ``simulation._simulate_sampled``."""
-    sim = config.simulation
+    sim = w.config.simulation
     tc = sim.control_period_s
     h = sim.integration_step_s
-    n_sub = whole_steps(tc, h, "control_period_s")
-    n_ctrl = round(sim.duration_s / tc)
-    log_every = whole_steps(sim.log_period_s, tc, "log_period_s")
-    n_delay = whole_steps(sim.command_delay_s, h, "command_delay_s", minimum=0)
-    cut = config.metrics.transient_cut_s
+    n_sub, n_ctrl, log_every, n_delay = sampled_steps(sim)
+    cut = w.config.metrics.transient_cut_s
     out = _Outcome(scenarios, n_ctrl // log_every + 1, record)
     tick = _Ticker(progress, len(scenarios), n_ctrl + 1)
     for k in range(n_ctrl + 1):
@@ -434,7 +431,6 @@ def _sampled(
 
 
 def _continuous(
-    config: Config,
     w: _Working,
     rows: list[RefRow],
     scenarios: ScenarioSet,
@@ -442,13 +438,10 @@ def _continuous(
     progress: Progress | None,
 ) -> BatchResult:
     """Mirrors ``simulation._simulate_continuous``: the controller at every RK4 stage."""
-    sim = config.simulation
+    sim = w.config.simulation
     h = sim.integration_step_s
-    if sim.command_delay_s:
-        raise ValueError("command_delay_s must be 0 in continuous mode (use mode: sampled)")
-    n = round(sim.duration_s / h)
-    log_every = whole_steps(sim.log_period_s, h, "log_period_s")
-    cut = config.metrics.transient_cut_s
+    n, log_every = continuous_steps(sim)
+    cut = w.config.metrics.transient_cut_s
     out = _Outcome(scenarios, n // log_every + 1, record)
     hh = 0.5 * h
     s6 = h / 6.0
