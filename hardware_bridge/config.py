@@ -309,20 +309,22 @@ def _opt(sec: Section, name: str, default: Any, read: Any, *args: Any, **kw: Any
     return read(sec, name, *args, **kw) if sec.has(name) else default
 
 
-def _real(sec: Section, name: str, **kw: Any) -> float:
-    return sec.real(name, **kw)
+# Readers with the (section, name, ...) signature that ``_opt`` calls.
+_real = Section.real
+_vec2 = Section.vec2
+_bool = Section.boolean
+_choice = Section.choice
 
 
-def _vec2(sec: Section, name: str, **kw: Any) -> tuple[float, float]:
-    return sec.vec2(name, **kw)
-
-
-def _bool(sec: Section, name: str) -> bool:
-    return sec.boolean(name)
-
-
-def _choice(sec: Section, name: str, options: tuple[str, ...]) -> str:
-    return sec.choice(name, options)
+def _link_timeouts(sec: Section, d: CanConfig | SerialConfig) -> dict[str, Any]:
+    """The feedback keys both link backends share (``response_timeout_s``,
+    ``missed_feedback_limit``), defaults from ``d``."""
+    return {
+        "response_timeout_s": _opt(sec, "response_timeout_s", d.response_timeout_s, _real,
+                                   positive=True),
+        "missed_feedback_limit": _opt(sec, "missed_feedback_limit", d.missed_feedback_limit,
+                                      _int, 1),
+    }
 
 
 def _load_drive(sec: Section) -> DriveConfig:
@@ -393,10 +395,7 @@ def _load_can(sec: Section) -> CanConfig:
         node_ids=node_ids,
         op_mode=_opt(sec, "op_mode", d.op_mode, _choice, CAN_OP_MODES),
         configure_pdos=_opt(sec, "configure_pdos", d.configure_pdos, _bool),
-        response_timeout_s=_opt(sec, "response_timeout_s", d.response_timeout_s, _real,
-                                positive=True),
-        missed_feedback_limit=_opt(sec, "missed_feedback_limit", d.missed_feedback_limit,
-                                   _int, 1),
+        **_link_timeouts(sec, d),
         enable_max_cycles=_opt(sec, "enable_max_cycles", d.enable_max_cycles, _int, 1),
         sdo_timeout_s=_opt(sec, "sdo_timeout_s", d.sdo_timeout_s, _real, positive=True),
         master_node_id=_opt(sec, "master_node_id", d.master_node_id, _int, 1),
@@ -428,10 +427,7 @@ def _load_serial(sec: Section) -> SerialConfig:
     cfg = SerialConfig(
         port=_opt(sec, "port", d.port, _string),
         baudrate=_opt(sec, "baudrate", d.baudrate, _int, 1),
-        response_timeout_s=_opt(sec, "response_timeout_s", d.response_timeout_s, _real,
-                                positive=True),
-        missed_feedback_limit=_opt(sec, "missed_feedback_limit", d.missed_feedback_limit,
-                                   _int, 1),
+        **_link_timeouts(sec, d),
         card_watchdog_ms=_opt(sec, "card_watchdog_ms", d.card_watchdog_ms, _int, 1),
         enable_timeout_s=_opt(sec, "enable_timeout_s", d.enable_timeout_s, _real, positive=True),
     )

@@ -40,6 +40,14 @@ class JointSample:
     effort_nm: tuple[float, float]
     valid: bool = True
 
+    def stale(self) -> JointSample:
+        """The same values marked not fresh (``valid`` False): a missed or rejected cycle."""
+        return JointSample(self.t, self.position_rad, self.velocity_rad_s, self.effort_nm, False)
+
+
+NO_SAMPLE = JointSample(0.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), False)
+"""What a link backend reports before its first good feedback: zeros, not valid."""
+
 
 @dataclass(slots=True)
 class HealthCounters:

@@ -32,7 +32,13 @@ from canopen.emcy import EmcyError
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from hardware_bridge import cia402
-from hardware_bridge.backends.base import Backend, BackendError, JointSample, check_torque
+from hardware_bridge.backends.base import (
+    NO_SAMPLE,
+    Backend,
+    BackendError,
+    JointSample,
+    check_torque,
+)
 from hardware_bridge.config import CAN_OP_MODE_CODES, COMM_LOSS_ACTION_CODES, BridgeConfig
 from hardware_bridge.protocol import scalings
 
@@ -106,11 +112,10 @@ class CanBackend(Backend):
         self._fresh: list[set[int]] = [set(), set()]
         self._required: list[set[int]] = [set(), set()]
         self._misses = [0, 0]
-        self._cw = [0, 0]
         self._pending_fault: str | None = None
         self._syncs = 0
         self._beat_every = heartbeat_every_cycles(config)
-        self._last = JointSample(0.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), False)
+        self._last = NO_SAMPLE
 
     # --- set-up -------------------------------------------------------------------------
     def open(self) -> None:
@@ -238,15 +243,13 @@ class CanBackend(Backend):
         self.counters.bus_errors += 1
         self.latch_fault(f"can: bus error: {type(exc).__name__}: {exc}")
 
-    def _send_rpdos(self, torques: tuple[int, int], cws: tuple[int, int]) -> bool:
+    def _send_rpdos(self, torques: tuple[int, int], cws: tuple[int, int]) -> None:
         for j, node in enumerate(self.nodes):
             pdo = node.rpdo[1]
             pdo[cia402.CONTROLWORD].raw = cws[j]
             pdo[cia402.TARGET_TORQUE].raw = torques[j]
             pdo.transmit()
             self.counters.frames_sent += 1
-            self._cw[j] = cws[j]
-        return True
 
     def _sync(self) -> bool:
         """SYNC every bus (after the master heartbeat on every ``_beat_every``-th call) and
@@ -320,7 +323,7 @@ class CanBackend(Backend):
         ok = bool(self.networks) and self._sync()
         self._check_pending()
         if not ok:
-            self._last = _invalid(self._last)
+            self._last = self._last.stale()
             return self._last
         fresh = [self._required[j] <= self._fresh[j] for j in range(2)]
         for j in range(2):
@@ -409,7 +412,3 @@ def _configure(pdo: canopen.pdo.PdoMap, cob_id: int, entries: tuple[tuple[int, i
     pdo.trans_type = cia402.SYNC_TRANSMISSION
     pdo.enabled = True
     pdo.save()
-
-
-def _invalid(s: JointSample) -> JointSample:
-    return JointSample(s.t, s.position_rad, s.velocity_rad_s, s.effort_nm, False)

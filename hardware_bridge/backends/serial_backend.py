@@ -15,7 +15,13 @@ from collections.abc import Callable, Sequence
 
 import serial
 
-from hardware_bridge.backends.base import Backend, BackendError, JointSample, check_torque
+from hardware_bridge.backends.base import (
+    NO_SAMPLE,
+    Backend,
+    BackendError,
+    JointSample,
+    check_torque,
+)
 from hardware_bridge.config import BridgeConfig
 from hardware_bridge.protocol import (
     MSG_DISABLE,
@@ -60,7 +66,7 @@ class SerialBackend(Backend):
         self._misses = 0
         self._t_wraps = 0
         self._last_t_us: int | None = None
-        self._last = JointSample(0.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), False)
+        self._last = NO_SAMPLE
 
     # --- link ---------------------------------------------------------------------------
     def open(self) -> None:
@@ -173,7 +179,7 @@ class SerialBackend(Backend):
             self._misses += 1
             if self._enabled and self._misses >= self.cfg.missed_feedback_limit:
                 self.latch_fault(f"serial: no STATE for {self._misses} cycles")
-            self._last = _invalid(self._last)
+            self._last = self._last.stale()
             return self._last
         self._misses = 0
         if self._enabled and (not state.status & STATUS_ENABLED or state.status & STATUS_FAULT):
@@ -203,7 +209,3 @@ class SerialBackend(Backend):
         s1, s2 = self.scaling
         self._send(MSG_TORQUE, PAYLOADS[MSG_TORQUE].pack(s1.permille(tau[0]),
                                                           s2.permille(tau[1])))
-
-
-def _invalid(s: JointSample) -> JointSample:
-    return JointSample(s.t, s.position_rad, s.velocity_rad_s, s.effort_nm, False)
