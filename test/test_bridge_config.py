@@ -9,7 +9,16 @@ import yaml
 
 from contour_control.params import ConfigError
 from hardware_bridge.check_cli import main
-from hardware_bridge.config import EXAMPLE_SECTION, load_bridge_config
+from hardware_bridge.config import (
+    EXAMPLE_SECTION,
+    BridgeConfig,
+    CanConfig,
+    DriveConfig,
+    SafetyConfig,
+    SerialConfig,
+    SimConfig,
+    load_bridge_config,
+)
 from hardware_bridge.protocol import (
     MSG_STATE,
     MSG_TORQUE,
@@ -32,6 +41,11 @@ def test_example_section_loads_and_dotted_keys_are_equivalent():
     cfg2 = load_bridge_config(flat, "x.yaml")
     assert cfg.can == cfg2.can and cfg.safety == cfg2.safety
     assert cfg.period_s == 0.001
+    # EXAMPLE_SECTION spells out every bridge key at its default (docs/hardware.md copies it)
+    defaults = BridgeConfig(cfg.source, cfg.arm, cfg.plant)
+    assert cfg == defaults
+    assert (cfg.drive, cfg.sim, cfg.can, cfg.serial, cfg.safety) == (
+        DriveConfig(), SimConfig(), CanConfig(), SerialConfig(), SafetyConfig())
 
 
 @pytest.mark.parametrize(("path", "value", "key"), [

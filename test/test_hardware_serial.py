@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+from contextlib import contextmanager
 
 import pytest
 from support import StepClock, wait_for
@@ -190,40 +191,41 @@ def test_syncs_without_torque_do_not_feed_the_card_watchdog(rig):
     assert not card.rig.enabled and card.rig.command_nm == (0.0, 0.0)
 
 
+@contextmanager
+def bridge_on_card(cfg):
+    """(card, bridge): a started Bridge on a MotionCardSimulator with its default
+    (monotonic) clock; both are stopped on leaving."""
+    with MotionCardSimulator(cfg) as card:
+        cfg = dataclasses.replace(cfg, serial=dataclasses.replace(cfg.serial,
+                                                                  port=card.port_name))
+        with Bridge(SerialBackend(cfg), SafetyLayer(cfg.safety, cfg.arm)) as br:
+            br.start(0.0)
+            br.cfg = cfg
+            yield card, br
+
+
 def test_card_watchdog_on_the_default_clock():
     """The same with the simulator's default (monotonic) clock: the check runs without any
     frame arriving. Only that it trips is asserted, not how late (no timing asserts)."""
-    cfg = serial_config(card_watchdog_ms=50)
-    with MotionCardSimulator(cfg) as card:
-        cfg = dataclasses.replace(cfg, serial=dataclasses.replace(cfg.serial,
-                                                                  port=card.port_name))
-        with Bridge(SerialBackend(cfg), SafetyLayer(cfg.safety, cfg.arm)) as br:
-            br.start(0.0)
-            br.cfg = cfg
-            loop(br, 5, command=(1.0, 0.5))
-            br.backend.read_state()  # a round trip: the card has handled every frame
-            received = card.frames_received
-            assert wait_for(lambda: not card.rig.enabled, timeout_s=30.0)
-            assert card.rig.command_nm == (0.0, 0.0)
-            assert card.watchdog_tripped_at - card.watchdog_fed_at > 0.05
-            assert card.frames_received == received
+    with bridge_on_card(serial_config(card_watchdog_ms=50)) as (card, br):
+        loop(br, 5, command=(1.0, 0.5))
+        br.backend.read_state()  # a round trip: the card has handled every frame
+        received = card.frames_received
+        assert wait_for(lambda: not card.rig.enabled, timeout_s=30.0)
+        assert card.rig.command_nm == (0.0, 0.0)
+        assert card.watchdog_tripped_at - card.watchdog_fed_at > 0.05
+        assert card.frames_received == received
 
 
 def test_host_watchdog_zeroes_card_torque():
-    cfg = serial_config(command_timeout_s=0.01)
-    with MotionCardSimulator(cfg) as card:
-        cfg = dataclasses.replace(cfg, serial=dataclasses.replace(cfg.serial,
-                                                                  port=card.port_name))
-        with Bridge(SerialBackend(cfg), SafetyLayer(cfg.safety, cfg.arm)) as br:
-            br.start(0.0)
-            br.cfg = cfg
-            loop(br, 10, command=(1.0, 0.5))
-            t_last = br.last_sample.t
-            for _ in range(30):
-                s = br.cycle()
-                if br.fault:
-                    break
-            assert br.safety.counters.watchdog_trips == 1
-            assert s.t - t_last <= 0.01 + cfg.period_s + 1e-9
-            assert card.applied_commands[-1] == (0.0, 0.0)
-            assert not card.rig.enabled
+    with bridge_on_card(serial_config(command_timeout_s=0.01)) as (card, br):
+        loop(br, 10, command=(1.0, 0.5))
+        t_last = br.last_sample.t
+        for _ in range(30):
+            s = br.cycle()
+            if br.fault:
+                break
+        assert br.safety.counters.watchdog_trips == 1
+        assert s.t - t_last <= 0.01 + br.cfg.period_s + 1e-9
+        assert card.applied_commands[-1] == (0.0, 0.0)
+        assert not card.rig.enabled
