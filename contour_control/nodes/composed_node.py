@@ -31,9 +31,8 @@ from contour_control.nodes import ros_common as rc
 from contour_control.nodes.control_core import ControlCore
 from contour_control.nodes.loop import ControlLoop
 from contour_control.nodes.parameters import load_controller_values
-from contour_control.nodes.reference_table import decode, encode, sample_trajectory
+from contour_control.nodes.reference_table import decode, encode, plan_samples
 from contour_control.params import ConfigError, load_config, node_parameters, read_yaml
-from contour_control.planning import PlanningError, build_trajectory, load_planner_section
 from hardware_bridge.backends import make_backend
 from hardware_bridge.bridge import Bridge
 from hardware_bridge.config import BACKEND_TYPES, load_bridge_file
@@ -63,12 +62,7 @@ def build_loop(config_file: str, rate_hz: float, decimation: int,
             raise ConfigError(SOURCE, "node.backend_type", f"must be one of {BACKEND_TYPES}")
         bridge_cfg = replace(bridge_cfg, backend_type=backend_type)
     arm = config.arm.params
-    section = load_planner_section(config.planner_section, config.source, arm)
-    try:
-        trajectory = build_trajectory(section.path, section.planner, arm)
-    except PlanningError as exc:
-        raise ConfigError(config_file, "planner", str(exc)) from exc
-    table = encode(sample_trajectory(trajectory, section.planner.table_period_s))
+    table = encode(plan_samples(config.planner_section, config.source, arm))
     period = 1.0 / (rate_hz if rate_hz > 0.0 else bridge_cfg.rate_hz)
     controller, model = config.controller, config.control_model
     if controller_values is not None:

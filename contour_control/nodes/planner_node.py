@@ -22,31 +22,16 @@ from contour_control.model.two_link import TwoLinkParams
 from contour_control.nodes import parameters as schema
 from contour_control.nodes import ros_common as rc
 from contour_control.nodes.parameters import load_arm_values
-from contour_control.nodes.reference_table import encode, sample_trajectory
+from contour_control.nodes.reference_table import encode, plan_samples
 from contour_control.params import ConfigError
-from contour_control.planning import PlanningError, build_trajectory, load_planner_section
 from contour_control.reference import ReferenceSample
 
 SOURCE = "planner_node parameters"
 
 
 def plan(values: dict[str, Any], arm: TwoLinkParams, source: str) -> list[ReferenceSample]:
-    """Validate the planner parameters and sample the planned trajectory.
-
-    Raises
-    ------
-    ConfigError
-        Invalid parameters, or a path/timing the planner cannot realise.
-    """
-    section = load_planner_section(
-        schema.nest(schema.subset(values, schema.PLANNER_PARAMS)), source, arm)
-    try:
-        trajectory = build_trajectory(section.path, section.planner, arm)
-        return sample_trajectory(trajectory, section.planner.table_period_s)
-    except (PlanningError, ValueError) as exc:
-        if isinstance(exc, ConfigError):
-            raise
-        raise ConfigError(source, "planner", str(exc)) from exc
+    """The table rows of the ``path.*`` / ``planner.*`` parameters (raises ConfigError)."""
+    return plan_samples(schema.nest(schema.subset(values, schema.PLANNER_PARAMS)), source, arm)
 
 
 class PlannerNode(Node):

@@ -17,9 +17,13 @@ chase a motion that is over.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
+from contour_control.model.two_link import TwoLinkParams
+from contour_control.params import ConfigError
+from contour_control.planning import PlanningError, build_trajectory, load_planner_section
 from contour_control.reference import ReferenceSample, Trajectory
 
 FIELDS: tuple[str, ...] = (
@@ -57,6 +61,27 @@ def sample_trajectory(trajectory: Trajectory, period_s: float) -> list[Reference
         raise ValueError(f"period_s must be a positive number, got {period_s!r}")
     n = math.ceil(trajectory.duration_s / period_s - _GRID_TOL) + 1
     return [trajectory.sample(k * period_s) for k in range(n)]
+
+
+def plan_samples(section: Mapping[str, Any], source: str, arm: TwoLinkParams
+                 ) -> list[ReferenceSample]:
+    """The table rows of the planner section ``section`` (``planner_node`` parameters, nested
+    or dotted): validated by the planner helper's loader, planned, and sampled every
+    ``planner.table_period_s``.
+
+    Raises
+    ------
+    ConfigError
+        Invalid parameters, or a path/timing the planner cannot realise (key ``planner``).
+    """
+    planner_section = load_planner_section(section, source, arm)
+    try:
+        trajectory = build_trajectory(planner_section.path, planner_section.planner, arm)
+        return sample_trajectory(trajectory, planner_section.planner.table_period_s)
+    except ConfigError:
+        raise
+    except (PlanningError, ValueError) as exc:  # ConfigError is a ValueError too
+        raise ConfigError(source, "planner", str(exc)) from exc
 
 
 def encode(samples: Sequence[ReferenceSample]) -> EncodedTable:
