@@ -18,7 +18,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from contour_control.control.sliding_surface import PowerTerm
+from contour_control.control.sliding_surface import PowerTerm, SlidingSurface
+from contour_control.model.two_link import TwoLinkParams
 
 Arr = np.ndarray
 Pair = tuple[Arr, Arr]
@@ -64,7 +65,7 @@ class ArmArrays:
     l2: Arr | float
 
     @classmethod
-    def from_params(cls, arms: list) -> ArmArrays:
+    def from_params(cls, arms: list[TwoLinkParams]) -> ArmArrays:
         """Stack a list of :class:`TwoLinkParams` (one per scenario) into arrays."""
         consts = [
             (*p.inertia_constants, *p.gravity_constants, p.m2 * p.l1 * p.r2, p.l1, p.l2)
@@ -74,7 +75,7 @@ class ArmArrays:
         return cls(*(np.ascontiguousarray(c) for c in cols))
 
     @classmethod
-    def shared(cls, p) -> ArmArrays:
+    def shared(cls, p: TwoLinkParams) -> ArmArrays:
         """The constants of one arm as floats (the plant's true arm, common to all scenarios)."""
         a, b, d = p.inertia_constants
         g1, g2 = p.gravity_constants
@@ -284,7 +285,7 @@ def power_term(term: PowerTerm, e: Arr) -> Pair:
     return value, slope
 
 
-def surface_joint(surface, i: int, e: Arr, de: Arr) -> Pair:
+def surface_joint(surface: SlidingSurface, i: int, e: Arr, de: Arr) -> Pair:
     """(s_i, n_i) of eqs (11)-(12) for joint i; mirrors ``SlidingSurface.evaluate``."""
     v1, d1 = power_term(surface.terminal[i], e)
     v2, d2 = power_term(surface.fast[i], e)
@@ -294,7 +295,9 @@ def surface_joint(surface, i: int, e: Arr, de: Arr) -> Pair:
 
 
 # ----------------------------------------------------------- SMC terms (control/smc_terms.py)
-def sliding_variables(surface, q1: Arr, q2: Arr, w1: Arr, w2: Arr, ref: RefRow) -> tuple:
+def sliding_variables(
+    surface: SlidingSurface, q1: Arr, q2: Arr, w1: Arr, w2: Arr, ref: RefRow
+) -> tuple[Arr, Arr, Arr, Arr]:
     """(s1, s2, n1, n2) (eqs 10-12); mirrors ``smc_terms.sliding_variables``."""
     s1, n1 = surface_joint(surface, 0, q1 - ref.q1, w1 - ref.dq1)
     s2, n2 = surface_joint(surface, 1, q2 - ref.q2, w2 - ref.dq2)

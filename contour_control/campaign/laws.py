@@ -31,6 +31,7 @@ from contour_control.control.cross_coupling import CrossCouplingGains
 from contour_control.control.factory import CONTROLLER_TYPES, ControllerConfig
 from contour_control.control.ntsmc import NTSMCGains
 from contour_control.control.pid import PIDGains
+from contour_control.control.sliding_surface import SlidingSurface
 from contour_control.reference import ARC
 
 State = tuple[Arr, ...]
@@ -54,7 +55,7 @@ def pid_constrain(g: PIDGains, z: State) -> State:
 
 def ntsmc_law(
     g: NTSMCGains,
-    surface,
+    surface: SlidingSurface,
     model: ArmArrays,
     variant: str,
     q1: Arr,
@@ -75,7 +76,7 @@ def ntsmc_law(
 
 def antsmc_law(
     g: ANTSMCGains,
-    surface,
+    surface: SlidingSurface,
     model: ArmArrays,
     variant: str,
     q1: Arr,
