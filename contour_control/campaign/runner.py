@@ -12,7 +12,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any
@@ -52,11 +52,17 @@ class CampaignResult:
 
 
 def run_chunk(
-    config: Config, scenarios: ScenarioSet, controller: str, grid: ReferenceGrid, record: bool
+    config: Config,
+    scenarios: ScenarioSet,
+    controller: str,
+    grid: ReferenceGrid,
+    record: bool,
+    progress: Progress | None = None,
 ) -> BatchResult:
-    """One task: a chunk of scenarios under one controller on one reference grid."""
+    """One task: a chunk of scenarios under one controller on one reference grid (floating-
+    point warnings silenced: a diverging scenario is tripped and reported, not warned about)."""
     with np.errstate(all="ignore"):
-        return simulate_batch(config, scenarios, controller, grid, record=record)
+        return simulate_batch(config, scenarios, controller, grid, record=record, progress=progress)
 
 
 def chunk_slices(n: int, n_chunks: int) -> list[slice]:
@@ -109,12 +115,12 @@ def run_campaign(
     if dask is not None:
         parts = _run_dask(dask, workers, config, scenarios, grids, tasks, record, progress)
     elif workers <= 1 or len(tasks) == 1:
-        parts = {}
-        for (path, ctrl), s in tasks:
-            with np.errstate(all="ignore"):
-                parts[(path, ctrl), s.start] = simulate_batch(
-                    config, scenarios.take(s), ctrl, grids[path], record=record, progress=progress
-                )
+        parts = {
+            ((path, ctrl), s.start): run_chunk(
+                config, scenarios.take(s), ctrl, grids[path], record, progress
+            )
+            for (path, ctrl), s in tasks
+        }
     else:
         parts = _run_pool(workers, config, scenarios, grids, tasks, record, progress)
     for key in keys:
@@ -131,20 +137,23 @@ def _run_pool(
     record: bool,
     progress: Progress | None,
 ) -> dict:
-    parts = {}
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
-        futures = {
-            pool.submit(run_chunk, config, scenarios.take(s), ctrl, grids[path], record): (
-                (path, ctrl),
-                s,
-            )
-            for (path, ctrl), s in tasks
-        }
-        for fut in as_completed(futures):
-            key, s = futures[fut]
-            parts[key, s.start] = fut.result()
-            if progress is not None:
-                progress(s.stop - s.start)
+        futures = {}
+        for (path, ctrl), s in tasks:
+            fut = pool.submit(run_chunk, config, scenarios.take(s), ctrl, grids[path], record)
+            futures[fut] = ((path, ctrl), s)
+        return _gather(as_completed(futures), futures, progress)
+
+
+def _gather(done: Iterable, futures: dict, progress: Progress | None) -> dict:
+    """The results of ``futures`` (future -> (key, slice)) as ``done`` yields them, keyed by
+    (key, slice start); ``progress`` told each chunk's size as it arrives."""
+    parts = {}
+    for fut in done:
+        key, s = futures[fut]
+        parts[key, s.start] = fut.result()
+        if progress is not None:
+            progress(s.stop - s.start)
     return parts
 
 
@@ -198,13 +207,7 @@ def _run_dask(
                 pure=False,
             )
             futures[fut] = ((path, ctrl), s)
-        parts = {}
-        for fut in distributed.as_completed(list(futures)):
-            key, s = futures[fut]
-            parts[key, s.start] = fut.result()
-            if progress is not None:
-                progress(s.stop - s.start)
-        return parts
+        return _gather(distributed.as_completed(list(futures)), futures, progress)
     finally:
         if owned:
             client.close()
