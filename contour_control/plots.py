@@ -46,24 +46,9 @@ def plot_runs(
         plt.close(fig)
         written.append(target)
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for j, ax in enumerate(axes):
-        ax.plot(any_run.t, any_run.q_ref[:, j], "k--", lw=1.5, label="reference")
-        for name, r in runs.items():
-            ax.plot(r.t, r.q[:, j], lw=1, label=_label(name))
-        ax.set(xlabel="t [s]", ylabel=f"q{j + 1} [rad]", title=f"joint {j + 1}")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    fig = _joint_panels(runs, "q", "q{j} [rad]", "joint {j}", reference="q_ref")
     save(fig, "joint_tracking")
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for j, ax in enumerate(axes):
-        for name, r in runs.items():
-            ax.plot(r.t, r.joint_error[:, j], lw=1, label=_label(name))
-        ax.set(xlabel="t [s]", ylabel=f"e{j + 1} [rad]", title=f"joint {j + 1} error")
-        ax.set_yscale("symlog", linthresh=1e-4)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    fig = _joint_panels(runs, "joint_error", "e{j} [rad]", "joint {j} error", linthresh=1e-4)
     save(fig, "joint_errors")
 
     fig, ax = plt.subplots(figsize=(6, 6))
@@ -84,13 +69,34 @@ def plot_runs(
     ax.legend(fontsize=8)
     save(fig, "contour_error")
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for j, ax in enumerate(axes):
-        for name, r in runs.items():
-            ax.plot(r.t, r.torque[:, j], lw=0.8, label=_label(name))
-        ax.set(xlabel="t [s]", ylabel=f"tau{j + 1} [N m]", title=f"joint {j + 1} torque")
-        ax.set_yscale("symlog", linthresh=10.0)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    fig = _joint_panels(runs, "torque", "tau{j} [N m]", "joint {j} torque", linthresh=10.0, lw=0.8)
     save(fig, "torque")
     return written
+
+
+def _joint_panels(
+    runs: Mapping[str, SimulationResult],
+    series: str,
+    ylabel: str,
+    title: str,
+    *,
+    reference: str | None = None,
+    linthresh: float | None = None,
+    lw: float = 1.0,
+) -> plt.Figure:
+    """One panel per joint of the (n, 2) field ``series`` of every run over time, the first
+    run's ``reference`` field dashed behind them; ``{j}`` in the labels is the joint number.
+    A symlog y axis linear within ``linthresh`` of 0, if given."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for j, ax in enumerate(axes):
+        if reference is not None:
+            first = next(iter(runs.values()))
+            ax.plot(first.t, getattr(first, reference)[:, j], "k--", lw=1.5, label="reference")
+        for name, r in runs.items():
+            ax.plot(r.t, getattr(r, series)[:, j], lw=lw, label=_label(name))
+        ax.set(xlabel="t [s]", ylabel=ylabel.format(j=j + 1), title=title.format(j=j + 1))
+        if linthresh is not None:
+            ax.set_yscale("symlog", linthresh=linthresh)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    return fig

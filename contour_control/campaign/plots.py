@@ -20,6 +20,15 @@ def _paths_and_controllers(campaign: CampaignResult) -> tuple[list[str], list[st
     return paths, ctrls
 
 
+def _save(fig: plt.Figure, out_dir: str | Path, name: str) -> Path:
+    """Lay ``fig`` out, write it to ``out_dir/name`` (PNG, 110 dpi), close it; the path."""
+    fig.tight_layout()
+    out = Path(out_dir) / name
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 _PANELS = (
     ("RMS contour error [mm]", lambda r: 1e3 * r.rms_contour_error_m),
     ("steady RMS contour error [um]", lambda r: 1e6 * r.steady_rms_contour_error_m),
@@ -55,11 +64,7 @@ def plot_distributions(campaign: CampaignResult, out_dir: str | Path) -> Path:
             ax.set_title(f"{title}, path {path}", fontsize=9)
             ax.grid(True, which="both", axis="y", alpha=0.3)
     fig.suptitle(f"Campaign: {len(campaign.scenarios)} scenarios (whiskers 5-95 %)")
-    fig.tight_layout()
-    out = Path(out_dir) / "campaign_distributions.png"
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, out_dir, "campaign_distributions.png")
 
 
 def plot_worst_runs(campaign: CampaignResult, out_dir: str | Path) -> list[Path]:
@@ -94,11 +99,7 @@ def plot_worst_runs(campaign: CampaignResult, out_dir: str | Path) -> list[Path]
         ax_e.set_title(f"Contour error of the worst runs (eq 40), t >= {cut:g} s")
         ax_e.grid(True, alpha=0.3)
         ax_e.legend(fontsize=7)
-        fig.tight_layout()
-        out = Path(out_dir) / f"campaign_worst_{path}.png"
-        fig.savefig(out, dpi=110)
-        plt.close(fig)
-        outs.append(out)
+        outs.append(_save(fig, out_dir, f"campaign_worst_{path}.png"))
     return outs
 
 
@@ -131,8 +132,4 @@ def plot_ccc_change(campaign: CampaignResult, out_dir: str | Path) -> Path | Non
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(f"Contour compensation across {len(campaign.scenarios)} scenarios")
-    fig.tight_layout()
-    out = Path(out_dir) / "campaign_ccc_change.png"
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, out_dir, "campaign_ccc_change.png")
