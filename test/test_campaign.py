@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +23,7 @@ from contour_control.campaign.batch import BatchResult
 from contour_control.campaign.cli import EXAMPLE_CAMPAIGN, main, trajectories_for
 from contour_control.campaign.progress import ProgressBar
 from contour_control.campaign.report import drivers, paired_change, spearman
+from contour_control.campaign.runner import CampaignResult
 from contour_control.control import CONTROLLER_TYPES, make_controller
 from contour_control.metrics import compute_metrics
 from contour_control.model.two_link import TwoLinkParams, inverse_kinematics
@@ -175,6 +176,7 @@ def assert_equals_single_runs(config: Config, scenarios, controller: str, trajec
     grid = ReferenceGrid.build(trajectory, config)
     with np.errstate(all="ignore"):
         batch = simulate_batch(config, scenarios, controller, grid, record=True)
+    assert batch.stable.any(), f"{controller}: no completed run to compare with its single run"
     for i in range(len(scenarios)):
         result, metrics = single_run(config, scenarios, i, controller, trajectory)
         assert bool(batch.stable[i]) == result.stable, (controller, i, result.message)
@@ -368,18 +370,13 @@ def test_paper_pid_gains_diverge_at_1ms(base: Config) -> None:
         assert not result.stable and result.message == r.message(i)
 
 
-def _same(a, b) -> None:
+def _same(a: CampaignResult, b: CampaignResult) -> None:
+    """Every per-scenario field of every (path, controller) result equal, bit for bit."""
+    assert a.results.keys() == b.results.keys()
     for key in a.results:
         ra, rb = a.results[key], b.results[key]
-        for name in (
-            "rms_contour_error_m",
-            "rms_joint_error_rad",
-            "torque_variation",
-            "status",
-            "trip_time_s",
-            "index",
-        ):
-            np.testing.assert_array_equal(getattr(ra, name), getattr(rb, name))
+        for f in fields(BatchResult):
+            np.testing.assert_array_equal(getattr(ra, f.name), getattr(rb, f.name), f.name)
 
 
 def test_process_pool_equals_serial(base: Config) -> None:
