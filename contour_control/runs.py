@@ -14,7 +14,7 @@ from contour_control.metrics import Metrics, compute_metrics
 from contour_control.params import Config, SimulationConfig
 from contour_control.planning.config import build_trajectory, load_planner_section
 from contour_control.reference import Trajectory
-from contour_control.simulation import SimulationResult, grid_spacing, reference_grid, simulate
+from contour_control.simulation import SimulationResult, simulate
 
 
 @dataclass(frozen=True)
@@ -42,10 +42,8 @@ def run_one(
     """Simulate ``controller`` on ``path`` with the config's plant and controller model."""
     sim = simulation or config.simulation
     trajectory = trajectory_for(config, path)
-    spacing, count = grid_spacing(sim)
-    grid = reference_grid(trajectory, spacing, count)
     ctrl = make_controller(config.controller, config.control_model, controller)
-    result = simulate(config.plant.build(config.arm.params), ctrl, trajectory, sim, grid)
+    result = simulate(config.plant.build(config.arm.params), ctrl, trajectory, sim)
     return Run(path, controller, result, compute_metrics(result, config.metrics.transient_cut_s))
 
 

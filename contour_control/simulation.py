@@ -190,12 +190,14 @@ def simulate(
 
 
 def grid_spacing(config: SimulationConfig) -> tuple[float, int]:
-    """(spacing, count) of the reference samples a run needs."""
+    """(spacing, count) of the reference samples a run reads: every control period in sampled
+    mode, every half integration step (the RK4 stages) in continuous mode, counted from the
+    run's steps so the grid ends where the run does."""
     if config.mode == "continuous":
-        spacing = 0.5 * config.integration_step_s
-    else:
-        spacing = config.control_period_s
-    return spacing, round(config.duration_s / spacing) + 1
+        h = config.integration_step_s
+        return 0.5 * h, 2 * round(config.duration_s / h) + 1
+    tc = config.control_period_s
+    return tc, round(config.duration_s / tc) + 1
 
 
 def _simulate_sampled(
@@ -209,7 +211,7 @@ def _simulate_sampled(
     h = config.integration_step_s
     n_sub, n_ctrl, log_every, n_delay = sampled_steps(config)
     if grid is None:
-        grid = reference_grid(trajectory, tc, n_ctrl + 1)
+        grid = reference_grid(trajectory, *grid_spacing(config))
     log = _Log(n_ctrl // log_every + 1)
     x = (*config.initial_q_rad, *config.initial_dq_rad_s)
     t = 0.0
@@ -248,7 +250,7 @@ def _simulate_continuous(
     h = config.integration_step_s
     n, log_every = continuous_steps(config)
     if grid is None:
-        grid = reference_grid(trajectory, 0.5 * h, 2 * n + 1)
+        grid = reference_grid(trajectory, *grid_spacing(config))
     log = _Log(n // log_every + 1)
     x = (*config.initial_q_rad, *config.initial_dq_rad_s)
     z = controller.state

@@ -23,8 +23,10 @@ from contour_control.model import ActuatorFault, Plant, forward_kinematics
 from contour_control.params import SimulationConfig
 from contour_control.simulation import (
     SimulationResult,
+    continuous_steps,
     grid_spacing,
     reference_grid,
+    sampled_steps,
     simulate,
 )
 
@@ -94,6 +96,21 @@ def test_continuous_run_with_a_precomputed_grid_is_identical() -> None:
     assert_same_result(plain, gridded)
     # the controller is left holding the final internal state of the run
     assert controller.adaptive_estimate(controller.state) == tuple(plain.adaptive_estimate[-1])
+
+
+@pytest.mark.parametrize("mode", ["sampled", "continuous"])
+def test_reference_grid_holds_every_sample_the_run_reads(mode: str) -> None:
+    # 3.5 steps: the run rounds to 4 steps (half to even), so it reads samples up to 4 steps
+    h = 2.0**-14  # exact in binary, so duration / step is exactly 3.5
+    config = sim_config(mode, 3.5 * h, h, (R0.q1, R0.q2), control_period_s=h, log_period_s=h)
+    spacing, count = grid_spacing(config)
+    steps = continuous_steps(config)[0] if mode == "continuous" else sampled_steps(config).n_ctrl
+    assert steps == 4
+    assert count == (2 * steps + 1 if mode == "continuous" else steps + 1)
+    controller = make_controller(paper_config("pid"), ARM)
+    gridded = simulate(NOMINAL, controller, LINE, config, reference_grid(LINE, spacing, count))
+    assert_same_result(gridded, simulate(NOMINAL, controller, LINE, config))
+    assert gridded.stable and len(gridded.t) == steps + 1
 
 
 # --------------------------------------------------------------------------- zero-order hold
