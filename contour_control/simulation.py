@@ -224,9 +224,10 @@ def _simulate_sampled(
             reason = _admissible(x, ref)
             if reason:
                 return log.result(False, f"t = {t:.4f} s: {reason}")
-            khat = controller.adaptive_estimate(controller.state)  # the estimate tau uses
+            z = controller.state  # the internal state tau uses, as the log records it
             tau = controller.step(t, (x[0], x[1]), (x[2], x[3]), ref, tc)
             if k % log_every == 0:
+                khat = controller.adaptive_estimate(z)
                 log.record(t, x, ref, plant.applied_torque(*tau), plant, khat)
             if k == n_ctrl:
                 break
