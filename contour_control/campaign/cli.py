@@ -25,13 +25,14 @@ from contour_control.campaign.progress import ProgressBar
 from contour_control.campaign.report import format_table, summarise, summarise_pairs
 from contour_control.campaign.runner import DaskUnavailableError, run_campaign
 from contour_control.campaign.spec import load_campaign
-from contour_control.cli import json_safe
+from contour_control.cli import PATHS, json_safe
 from contour_control.control.factory import CONTROLLER_TYPES, PAPER_CONTROLLERS
 from contour_control.params import SIMULATION_MODES, Config, ConfigError, load_config
+from contour_control.planning import load_planner_section
 from contour_control.reference import Trajectory
+from contour_control.runs import trajectory_for
 
 EXAMPLE_CAMPAIGN = Path(__file__).with_name("example_campaign.yaml")
-PATHS = ("raw", "parabolic")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -129,19 +130,14 @@ def controllers_for(choice: str) -> list[str]:
 
 
 def trajectories_for(config: Config, choice: str | None) -> dict[str, Trajectory]:
-    """The planned references of the chosen profiles (contour_control.planning)."""
-    from contour_control.planning import build_trajectory, load_planner_section
-
-    arm = config.arm.params
-    section = load_planner_section(config.planner_section, config.source, arm)
+    """The planned references (:func:`contour_control.runs.trajectory_for`) of the chosen
+    profiles: ``None`` for ``planner.profile`` of the config, one profile, or ``"both"``."""
     if choice is None:
+        section = load_planner_section(config.planner_section, config.source, config.arm.params)
         names = [section.planner.profile]
     else:
         names = list(PATHS) if choice == "both" else [choice]
-    return {
-        name: build_trajectory(section.path, replace(section.planner, profile=name), arm)
-        for name in names
-    }
+    return {name: trajectory_for(config, name) for name in names}
 
 
 def run_campaign_cli(args: argparse.Namespace) -> int:
