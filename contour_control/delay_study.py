@@ -28,6 +28,7 @@ import numpy as np
 
 from contour_control.cli import json_safe
 from contour_control.control.factory import CONTROLLER_TYPES, PAPER_CONTROLLERS
+from contour_control.metrics import rms
 from contour_control.params import Config, load_config
 from contour_control.runs import Run, run_one, with_step
 from contour_control.simulation import whole_steps
@@ -62,8 +63,8 @@ def delay_row(config: Config, run: Run, delay_s: float) -> DelayRow:
     jumps = np.any(np.abs(np.diff(tau, axis=0)) > 0.5 * limit, axis=1)
     return DelayRow(
         run.controller, delay_s, True,
-        float(np.sqrt(np.mean(np.square(r.contour_error[on_path])))),
-        float(np.sqrt(np.mean(np.square(r.contour_error[rest])))),
+        float(rms(r.contour_error[on_path])),
+        float(rms(r.contour_error[rest])),
         float(np.mean(at_limit)), float(np.mean(jumps)) if len(jumps) else math.nan,
     )
 

@@ -29,7 +29,9 @@ class Metrics:
         return asdict(self)
 
 
-def _rms(x: np.ndarray) -> np.ndarray:
+def rms(x: np.ndarray) -> np.ndarray:
+    """Root mean square over the samples (axis 0), the paper's "average tracking error" (the
+    module docstring); NaN, in the shape of one sample, for no samples."""
     return np.sqrt(np.mean(np.square(x), axis=0)) if len(x) else np.full(x.shape[1:], np.nan)
 
 
@@ -44,17 +46,17 @@ def compute_metrics(result: SimulationResult, transient_cut_s: float = 0.5) -> M
     e = result.joint_error
     eps = result.contour_error
     steady = result.t >= transient_cut_s
-    rj = _rms(e)
-    sj = _rms(e[steady])
+    rj = rms(e)
+    sj = rms(e[steady])
     duration = result.t[-1] - result.t[0]
     variation = float(np.sum(np.abs(np.diff(result.torque, axis=0))) / duration)
     peak = np.max(np.abs(result.torque), axis=0)
     steady_max = float(np.max(np.abs(eps[steady]))) if steady.any() else float("nan")
     return Metrics(
         rms_joint_error_rad=(float(rj[0]), float(rj[1])),
-        rms_contour_error_m=float(_rms(eps)),
+        rms_contour_error_m=float(rms(eps)),
         steady_rms_joint_error_rad=(float(sj[0]), float(sj[1])),
-        steady_rms_contour_error_m=float(_rms(eps[steady])),
+        steady_rms_contour_error_m=float(rms(eps[steady])),
         max_contour_error_m=float(np.max(np.abs(eps))),
         steady_max_contour_error_m=steady_max,
         peak_torque_nm=(float(peak[0]), float(peak[1])),

@@ -199,7 +199,7 @@ class _Accumulators:
             self.smaxeps = np.maximum(self.smaxeps, aeps)
 
     def figures(self) -> dict[str, np.ndarray]:
-        """RMS = sqrt(mean(square)) as in ``metrics._rms``; steady figures NaN without samples."""
+        """RMS = sqrt(mean(square)) as in ``metrics.rms``; steady figures NaN without samples."""
         with np.errstate(invalid="ignore", divide="ignore"):
             ns = np.where(self.ns > 0, self.ns, np.nan)
             return {
