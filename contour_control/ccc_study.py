@@ -27,6 +27,8 @@ PAIRS = (("antsmc", "ccc_antsmc"), ("pid", "ccc_pid"))
 
 @dataclass(frozen=True)
 class StudyRow:
+    """One joint controller in one setting: its run without and with the CCC layer."""
+
     setting: str
     joint_controller: str
     without: Run
@@ -65,15 +67,18 @@ def study_settings(config: Config) -> dict[str, Config]:
 
 
 def run_study(config: Config, path: str, workers: int) -> list[StudyRow]:
+    """Every pair of :data:`PAIRS` on ``path`` in every setting of :func:`study_settings`."""
+    names = [n for pair in PAIRS for n in pair]
     rows = []
     for setting, cfg in study_settings(config).items():
-        names = [n for pair in PAIRS for n in pair]
         runs = {r.controller: r for r in run_many(cfg, [path], names, workers)}
         rows += [StudyRow(setting, a, runs[a], runs[b]) for a, b in PAIRS]
     return rows
 
 
 def format_study(rows: list[StudyRow], config: Config, path: str) -> str:
+    """The study as a fixed-width table: steady RMS and maximum contour error without and
+    with CCC, and the change CCC brings."""
     cut = config.metrics.transient_cut_s
     lines = [
         f"Cross-coupling study: {config.source}, {path} path, steady part t >= {cut:g} s",
@@ -92,6 +97,7 @@ def format_study(rows: list[StudyRow], config: Config, path: str) -> str:
 
 
 def main(argv: list[str]) -> int:
+    """``contour-sim ccc-study ARGS``: print the table; exit status 0."""
     p = argparse.ArgumentParser(prog="contour-sim ccc-study", description=__doc__.split("\n\n")[0])
     p.add_argument("--config", required=True)
     p.add_argument("--path", default="raw", choices=["raw", "parabolic"])

@@ -86,6 +86,7 @@ def format_table(runs: list[Run], path: str, config: Config, compare: str = "sim
 
 
 def run_json(run: Run) -> dict:
+    """One run's figures and outcome as a JSON record (``--json``)."""
     m = run.metrics
     return {
         "path": run.path,
@@ -122,6 +123,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of the single-run comparison (``contour-sim`` without a sub-command)."""
     p = argparse.ArgumentParser(prog="contour-sim", description=__doc__.split("\n\n")[0])
     _add_common(p)
     p.add_argument("--path", default="both", choices=["raw", "parabolic", "both"])
@@ -136,6 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def build_stability_parser() -> argparse.ArgumentParser:
+    """The parser of ``contour-sim stability``."""
     p = argparse.ArgumentParser(
         prog="contour-sim stability",
         description="Largest sampling period and integration step at which each loop is stable.",
@@ -147,6 +150,7 @@ def build_stability_parser() -> argparse.ArgumentParser:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """Every chosen controller on every chosen path: tables or JSON, optional CSV and plots."""
     config = load_config(args.config)
     paths = _paths(args.path)
     for path in paths:
@@ -209,6 +213,7 @@ def _stability_job(args: tuple[Config, str, str, str]) -> tuple[str, str, float,
 
 
 def cmd_stability(args: argparse.Namespace) -> int:
+    """Per controller and mode, the largest candidate step at which the run completes."""
     from concurrent.futures import ProcessPoolExecutor
 
     config = load_config(args.config)
@@ -242,6 +247,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``contour-sim``: dispatch the sub-commands; exit status 2 on a bad parameter file."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         if argv and argv[0] == "stability":

@@ -40,6 +40,8 @@ SETTLE_S = 0.5
 
 @dataclass(frozen=True)
 class DelayRow:
+    """The figures of one controller at one delay (see the module docstring)."""
+
     controller: str
     delay_s: float
     stable: bool
@@ -87,6 +89,7 @@ def run_study(config: Config, controllers: list[str], period_s: float,
 
 
 def format_study(rows: list[DelayRow], config: Config, period_s: float, hold_s: float) -> str:
+    """The study as a fixed-width table, one line per controller and delay."""
     lines = [
         f"Delay study: {config.source}, raw path, sampled every {period_s:g} s; on the path "
         f"t = {config.metrics.transient_cut_s:g}-{config.simulation.duration_s:g} s, at rest "
@@ -120,6 +123,7 @@ def _delays(text: str) -> list[float]:
 
 
 def main(argv: list[str]) -> int:
+    """``contour-sim delay-study ARGS``: print the table or JSON; exit status 0."""
     p = argparse.ArgumentParser(prog="contour-sim delay-study",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--config", required=True)
