@@ -55,10 +55,6 @@ class Sampler:
             return rng.uniform(self.values[0], self.values[1], n)
         return np.asarray(self.values)[rng.integers(0, len(self.values), n)]
 
-    @property
-    def bounds(self) -> tuple[float, float]:
-        return min(self.values), max(self.values)
-
 
 @dataclass(frozen=True)
 class JointSampler:
@@ -67,6 +63,7 @@ class JointSampler:
     samplers: tuple[Sampler, ...]
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """(n, 2) draws: the shared sampler's draw in both columns, or one draw per joint."""
         if len(self.samplers) == 1:
             v = self.samplers[0].draw(rng, n)
             return np.stack([v, v], axis=1)
