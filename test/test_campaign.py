@@ -28,7 +28,7 @@ from contour_control.campaign.report import drivers, paired_change, spearman
 from contour_control.campaign.runner import CampaignResult
 from contour_control.control import CONTROLLER_TYPES, make_controller
 from contour_control.control.antsmc import ADAPTIVE_LAWS, SWITCHING_GAINS
-from contour_control.control.cross_coupling import CCC_SIGNS
+from contour_control.control.cross_coupling import CCC_FORMS, CCC_SIGNS
 from contour_control.control.smc_terms import SWITCHING_NORMS
 from contour_control.metrics import compute_metrics
 from contour_control.model.two_link import CORIOLIS_VARIANTS
@@ -67,7 +67,8 @@ controller_node:
     ntsmc: {uncertainty_bound_nm: 55.0}
     antsmc: {xi: 2000.0, adaptive_law: lyapunov, switching_gain: upsilon,
              estimate_limit_nm: [60.0, 20.0]}
-    ccc: {kp: 5000.0, kd: 100.0, sign: negative_feedback}
+    ccc: {kp: 5000.0, kd: 100.0, sign: negative_feedback, form: torque, force_limit_n: 20.0,
+          reference_gain: 1.0, correction_limit_m: 0.005}
     model_error: {mass_scale: [1.0, 1.0], inertia_scale: [1.0, 1.0]}
 bridge_node:
   ros__parameters:
@@ -198,9 +199,20 @@ VARIANTS = {
     "switching_gain": SWITCHING_GAINS,
     "switching_norm": SWITCHING_NORMS,
     "ccc_sign": CCC_SIGNS,
+    "ccc_form": CCC_FORMS,
 }
 """Every variant string of every choice the kernels branch on; with CONTROLLER_TYPES and
 MODES, the whole matrix."""
+CCC_VARIANTS = ("ccc_sign", "ccc_form")
+"""The choices only the CCC layer reads (a joint controller alone never branches on them)."""
+
+
+def variant_combinations(controller: str) -> list[dict[str, str]]:
+    """The product of VARIANTS a controller type branches on: all of it for a ccc_ type, the
+    first value of each CCC choice for a joint controller alone."""
+    axes = {name: values if controller.startswith("ccc_") or name not in CCC_VARIANTS
+            else values[:1] for name, values in VARIANTS.items()}
+    return [dict(zip(axes, combo)) for combo in itertools.product(*axes.values())]
 
 
 def with_variants(config: Config, variants: dict[str, str]) -> Config:
@@ -211,7 +223,7 @@ def with_variants(config: Config, variants: dict[str, str]) -> Config:
         antsmc=replace(c.antsmc, adaptive_law=variants["adaptive_law"],
                        switching_gain=variants["switching_gain"]),
         switching=replace(c.switching, norm=variants["switching_norm"]),
-        ccc=replace(c.ccc, sign=variants["ccc_sign"]))
+        ccc=replace(c.ccc, sign=variants["ccc_sign"], form=variants["ccc_form"]))
     plant = replace(config.plant, coriolis=variants["plant_coriolis"])
     return replace(config, controller=controller, bridge=replace(config.bridge, plant=plant))
 
@@ -220,18 +232,19 @@ def with_variants(config: Config, variants: dict[str, str]) -> Config:
 @pytest.mark.parametrize("controller", CONTROLLER_TYPES)
 def test_batch_equals_single_runs_for_every_variant(base: Config, mode: str,
                                                     controller: str) -> None:
-    """The full product of VARIANTS (64 combinations) for every controller type and mode,
-    two scenarios each on an arc: outcome, logs and figures of the batch equal the single
-    runs'."""
+    """The product of VARIANTS the controller type branches on (192 combinations with the
+    CCC layer, 32 without) for every controller type and mode, two scenarios each on an arc:
+    outcome, logs and figures of the batch equal the single runs'."""
     config = with_sim(base, **MODES[mode])
     scenarios = parse_campaign(SPEC, "test").sample(config, 2)
     trajectory = ArcAroundBase(config.arm.params)
+    combinations = variant_combinations(controller)
     completed = 0
-    for combo in itertools.product(*VARIANTS.values()):
-        variant = with_variants(config, dict(zip(VARIANTS, combo)))
-        completed += assert_equals_single_runs(variant, scenarios, controller, trajectory,
-                                               require_completed=False)
-    assert completed >= 64, "most runs must complete for the comparison to mean something"
+    for variants in combinations:
+        completed += assert_equals_single_runs(with_variants(config, variants), scenarios,
+                                               controller, trajectory, require_completed=False)
+    assert completed >= len(combinations), \
+        "most runs must complete for the comparison to mean something"
 
 
 @pytest.mark.parametrize("mode", list(MODES))

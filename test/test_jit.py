@@ -34,9 +34,13 @@ arguments, which the euclidean norm, the estimate norm and the arc contour error
 COVER = (
     {"model_coriolis": "textbook", "plant_coriolis": "textbook", "adaptive_law": "lyapunov",
      "switching_gain": "upsilon", "switching_norm": "elementwise", "ccc_sign":
-     "negative_feedback"},
+     "negative_feedback", "ccc_form": "torque"},
     {"model_coriolis": "paper", "plant_coriolis": "paper", "adaptive_law": "paper",
-     "switching_gain": "estimate_norm", "switching_norm": "euclidean", "ccc_sign": "paper"},
+     "switching_gain": "estimate_norm", "switching_norm": "euclidean", "ccc_sign": "paper",
+     "ccc_form": "torque_unintegrated"},
+    {"model_coriolis": "textbook", "plant_coriolis": "paper", "adaptive_law": "lyapunov",
+     "switching_gain": "estimate_norm", "switching_norm": "elementwise", "ccc_sign":
+     "negative_feedback", "ccc_form": "reference"},
 )
 """A covering design of the variant matrix: every value of every choice, with every
 controller type and mode (the full product runs compiled in test_campaign.py)."""
@@ -76,6 +80,11 @@ def covering_runs(out: str) -> None:
     base = load_config(REPO / "config" / "simulation_1khz.yaml")
     plant = replace(base.plant, fault=replace(base.plant.fault, onset_time_s=(0.05, 0.05)))
     base = replace(base, bridge=replace(base.bridge, plant=plant))  # the fault within the run
+    # CCC bounds that act while the arm approaches the path from [0.3, 0.3], and a reference
+    # correction to make
+    ccc = replace(base.controller.ccc, force_limit_n=20.0, reference_gain=1.0,
+                  correction_limit_m=5e-3)
+    base = replace(base, controller=replace(base.controller, ccc=ccc))
     arrays = {}
     for mode, changes in MODES.items():
         config = replace(base, simulation=replace(base.simulation, **changes))
@@ -106,7 +115,7 @@ def test_compiled_and_plain_python_agree_to_round_off(tmp_path: Path) -> None:
         python(code.replace("sys.argv[1]", repr(str(tmp_path / f"{route}.npz"))), **env)
     compiled = np.load(tmp_path / "compiled.npz")
     plain = np.load(tmp_path / "plain.npz")
-    assert compiled.files == plain.files and len(compiled.files) == 3 * 6 * 2 * 4
+    assert compiled.files == plain.files and len(compiled.files) == 3 * 6 * len(COVER) * 4
     for key in compiled.files:
         a, b = compiled[key], plain[key]
         assert a.shape == b.shape, key

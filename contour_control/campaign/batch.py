@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, fields
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -40,7 +40,8 @@ from contour_control.simulation import (
     run_scenario,
 )
 
-__all__ = ["LOG_FIELDS", "STATUS_NAMES", "BatchResult", "ReferenceGrid", "simulate_batch"]
+__all__ = ["LOG_FIELDS", "STATUS_NAMES", "BatchResult", "ReferenceGrid", "simulate_batch",
+           "simulate_runs"]
 
 LOG_FIELDS = (
     "t",
@@ -132,13 +133,13 @@ def chunk_slices(n: int, n_chunks: int) -> list[slice]:
     return [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds) if b > a]
 
 
-def scenario_vectors(config: Config, scenarios: ScenarioSet, controller_type: str
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def run_vectors(runs: Sequence[tuple[Config, str]]) -> tuple[np.ndarray, np.ndarray,
+                                                             np.ndarray]:
     """(gains, plants, initial states): row i is the gains vector, the plant vector and the
-    initial (q, dq) of the single run of scenario i, built as that run builds them."""
+    initial (q, dq) of the single run of ``runs[i]`` (a configuration and a controller type),
+    built as that run builds them."""
     gains, plants, x0 = [], [], []
-    for i in range(len(scenarios)):
-        cfg = scenarios.scenario(i).apply(config)
+    for cfg, controller_type in runs:
         gains.append(gains_vector(cfg.controller, cfg.control_model, controller_type))
         plants.append(cfg.build_plant().vector)
         x0.append([*cfg.simulation.initial_q_rad, *cfg.simulation.initial_dq_rad_s])
@@ -161,7 +162,33 @@ def simulate_batch(
     result is ``simulate`` of ``scenarios.scenario(i).apply(config)``: the same kernels on
     the same vectors.
     """
+    runs = [(scenarios.scenario(i).apply(config), controller_type)
+            for i in range(len(scenarios))]
+    return simulate_runs(config, runs, grid, scenarios.index, record=record,
+                         progress=progress)
+
+
+def simulate_runs(
+    config: Config,
+    runs: Sequence[tuple[Config, str]],
+    grid: ReferenceGrid,
+    index: np.ndarray | None = None,
+    *,
+    record: bool = False,
+    progress: Progress | None = None,
+) -> BatchResult:
+    """Run every (configuration, controller type) of ``runs`` on the shared ``grid``, in
+    parallel: run i of the result is ``simulate`` of ``runs[i]``. Each configuration may
+    differ from ``config`` in its gains, plant, model error and initial state, not in its
+    simulation or metrics settings (``config``'s); ``index`` labels the runs (default
+    0 .. n - 1)."""
     sim = config.simulation
+    for cfg, _ in runs:
+        start = replace(cfg.simulation, initial_q_rad=sim.initial_q_rad,
+                        initial_dq_rad_s=sim.initial_dq_rad_s)
+        if start != sim or cfg.metrics != config.metrics:
+            raise ValueError(f"{cfg.source}: a batch runs one loop: the simulation and "
+                             "metrics settings of every run must be the base's")
     s = loop_steps(sim)
     spacing, count = grid_spacing(sim)
     if abs(grid.spacing_s - spacing) > 1e-12 * spacing or len(grid.table) < count:
@@ -170,8 +197,8 @@ def simulate_batch(
             f"samples) does not fit the simulation ({spacing} s, {count} samples)"
         )
     table = np.ascontiguousarray(grid.table, dtype=float)
-    gains, plants, x0 = scenario_vectors(config, scenarios, controller_type)
-    n = len(scenarios)
+    gains, plants, x0 = run_vectors(runs)
+    n = len(runs)
     out = np.full((n, len(FIGURES)), math.nan)
     rows = np.zeros(n, dtype=np.int64)
     status = np.zeros(n, dtype=np.int64)
@@ -201,7 +228,7 @@ def simulate_batch(
     tripped = status != COMPLETED
     log = logs[:, : int(rows.max()), _LOG_COLUMNS] if record else None
     return BatchResult(
-        index=scenarios.index,
+        index=np.arange(n) if index is None else index,
         **figure_columns(out),
         status=status.astype(np.int8),
         trip_time_s=np.where(tripped, stops * s.period_s, math.nan),

@@ -64,19 +64,29 @@ XI, ADAPTIVE_LAW, SWITCHING_GAIN, ESTIMATE_LIMIT = ANTSMC.slots(
 def antsmc_law(
     g: np.ndarray, o: int, o_surface: int, o_switching: int, model: TwoLinkParams,
     variant: int, k1: float, k2: float, q1: float, q2: float, w1: float, w2: float,
-    r: np.ndarray,
+    r: np.ndarray, b1: float, b2: float,
 ) -> tuple[float, float, float, float]:
     """tau = u_eq + K-hat - k-hat (s|s| + sgn(s)|s|) (eq 26) [N m] and dK-hat/dt (eq 25 or
     its Lyapunov form), for the estimate K-hat = (k1, k2) [N m] and the
     :class:`ANTSMCGains`, ``SurfaceGains`` and ``SwitchingGains`` at slots ``o``,
-    ``o_surface``, ``o_switching`` of ``g``."""
+    ``o_surface``, ``o_switching`` of ``g``.
+
+    (b1, b2) [N m] is a torque added outside this law that the reaching term is to hold
+    rather than K-hat: the adaptation integrates s - b / k-hat instead of s, so at its
+    equilibrium k-hat s = b and K-hat = K (docs/model.md section 5; 0 for none)."""
     s1, s2, n1, n2 = sliding_variables(g, o_surface, q1, q2, w1, w2, r)
     u1, u2, m11, m12, m22 = equivalent_control(model, variant, q1, q2, w1, w2, r, s1, s2,
                                                n1, n2)
     x1, x2 = reaching_term(s1, s2, int(g[o_switching + NORM]))
     extra = math.hypot(k1, k2) if g[o + SWITCHING_GAIN] == ESTIMATE_NORM else 0.0
-    tau1 = u1 + k1 - (extra + g[o_switching + UPSILON]) * x1
-    tau2 = u2 + k2 - (extra + g[o_switching + UPSILON + 1]) * x2
+    kh1 = extra + g[o_switching + UPSILON]  # k-hat of eq (26), per joint
+    kh2 = extra + g[o_switching + UPSILON + 1]
+    tau1 = u1 + k1 - kh1 * x1
+    tau2 = u2 + k2 - kh2 * x2
+    if kh1 > 0.0:
+        s1 -= b1 / kh1
+    if kh2 > 0.0:
+        s2 -= b2 / kh2
     xi = g[o + XI]
     if g[o + ADAPTIVE_LAW] == PAPER_LAW:
         det = m11 * m22 - m12 * m12

@@ -21,7 +21,15 @@ from contour_control.control.antsmc import (
     antsmc_law,
 )
 from contour_control.control.base import Vec2
-from contour_control.control.cross_coupling import CCC, CrossCouplingGains, contour_torque
+from contour_control.control.cross_coupling import (
+    CCC,
+    FORM,
+    REFERENCE_FORM,
+    UNINTEGRATED_FORM,
+    CrossCouplingGains,
+    contour_torque,
+    corrected_reference,
+)
 from contour_control.control.ntsmc import NTSMC, NTSMCGains, ntsmc_law
 from contour_control.control.pid import PID, PIDGains, pid_constrain, pid_law
 from contour_control.control.smc_terms import (
@@ -53,8 +61,8 @@ ANTSMC_LAW = JOINT_CONTROLLERS.index("antsmc")
 class ControllerSelection:
     """``controller``: which law runs, the model it uses, and the unit of the gains."""
 
-    type: str = param(doc="the control law; ccc_<law> adds the contour compensation of eq "
-                      "(42)", choices=CONTROLLER_TYPES)
+    type: str = param(doc="the control law; ccc_<law> adds the contour compensation "
+                      "(eqs 41-46, in the form ccc.form)", choices=CONTROLLER_TYPES)
     model_coriolis: str = param("textbook", doc="Coriolis form of the controller's model",
                                 choices=CORIOLIS_VARIANTS, eq="43")
     gain_scale_nm_per_unit: float = param(
@@ -137,12 +145,22 @@ def law(
     """The controller of gains vector ``g`` in continuous form: (tau1, tau2) [N m] and the
     state rate (dz1, dz2) at internal state (z1, z2), time ``t`` [s], joint state (q, dq)
     and reference row ``r``. PID (eq 10, z = int(e)), NTSMC (eq 21, no state) or ANTSMC
-    (eqs 25-26, z = K-hat), plus the CCC torque (eq 42) when it is on."""
+    (eqs 25-26, z = K-hat), with the CCC layer when it is on: its torque (eq 42) added, and
+    for ``torque_unintegrated`` passed to the joint law to keep out of its state, or (form
+    ``reference``) the joint law run on the corrected reference
+    (:mod:`~contour_control.control.cross_coupling`)."""
     kind = g[G_LAW]
     model = arm_at(g, G_MODEL)
     variant = int(g[G_CORIOLIS])
+    form = g[G_CCC + FORM] if g[G_CCC_ON] != 0.0 else -1.0
+    c1 = c2 = 0.0
+    if form == REFERENCE_FORM:
+        r = corrected_reference(g, G_CCC, model, q1, q2, w1, w2, r)
+    elif form >= 0.0:
+        c1, c2 = contour_torque(g, G_CCC, model, q1, q2, w1, w2, r)
+    b1, b2 = (c1, c2) if form == UNINTEGRATED_FORM else (0.0, 0.0)
     if kind == PID_LAW:
-        tau1, tau2, dz1, dz2 = pid_law(g, G_PID, z1, z2, q1, q2, w1, w2, r)
+        tau1, tau2, dz1, dz2 = pid_law(g, G_PID, z1, z2, q1, q2, w1, w2, r, b1, b2)
     elif kind == NTSMC_LAW:
         tau1, tau2 = ntsmc_law(g, G_NTSMC, G_SURFACE, G_SWITCHING, model, variant, q1, q2, w1,
                                w2, r)
@@ -150,12 +168,8 @@ def law(
         dz2 = 0.0
     else:
         tau1, tau2, dz1, dz2 = antsmc_law(g, G_ANTSMC, G_SURFACE, G_SWITCHING, model, variant,
-                                          z1, z2, q1, q2, w1, w2, r)
-    if g[G_CCC_ON] != 0.0:
-        c1, c2 = contour_torque(g, G_CCC, model, q1, q2, w1, w2, r)
-        tau1 = tau1 + c1
-        tau2 = tau2 + c2
-    return tau1, tau2, dz1, dz2
+                                          z1, z2, q1, q2, w1, w2, r, b1, b2)
+    return tau1 + c1, tau2 + c2, dz1, dz2
 
 
 @njit
@@ -254,8 +268,8 @@ class Controller:
         return (float(self.z[0]), float(self.z[1])) if self.adaptive else None
 
     def contour_torque(self, q: Vec2, dq: Vec2, ref: np.ndarray) -> Vec2:
-        """The cross-coupling torque of eq (42) alone [N m], with this controller's CCC gains
-        and model (whether or not its CCC layer is on)."""
+        """The cross-coupling torque of eq (42) alone [N m], with this controller's CCC gains,
+        force bound and model (whether or not its CCC layer is on, whatever its form)."""
         return contour_torque(self.gains, G_CCC, self.model, q[0], q[1], dq[0], dq[1], ref)
 
 
@@ -264,6 +278,7 @@ def make_controller(
 ) -> Controller:
     """The controller named by ``controller_type`` (default ``config.type``), fresh state.
 
-    ``ccc_<name>`` adds the cross-coupling torque (eq 42) to joint controller ``<name>``.
+    ``ccc_<name>`` adds the cross-coupled contour compensation (``ccc.form``) to joint
+    controller ``<name>``.
     """
     return Controller(config, model, controller_type)

@@ -38,16 +38,26 @@ KP, KI, KD, INTEGRAL_LIMIT = PID.slots("kp", "ki", "kd", "integral_limit_rad_s")
 @njit
 def pid_law(
     g: np.ndarray, o: int, z1: float, z2: float, q1: float, q2: float, w1: float, w2: float,
-    r: np.ndarray,
+    r: np.ndarray, b1: float, b2: float,
 ) -> tuple[float, float, float, float]:
     """Decoupled PID with the :class:`PIDGains` in slots ``o ..`` of ``g``: (tau1, tau2) [N m]
-    and the state rate d int(e)/dt = e (z = int(e) [rad s])."""
+    and the state rate d int(e)/dt = e (z = int(e) [rad s]).
+
+    (b1, b2) [N m] is a torque added outside this law that the proportional term is to hold
+    rather than the integral: the integral runs on e - b / kp instead of e, so at its
+    equilibrium kp e = b (docs/model.md section 5; 0 for none)."""
     e1 = q1 - r[Q1]
     e2 = q2 - r[Q2]
     de1 = w1 - r[DQ1]
     de2 = w2 - r[DQ2]
     tau1 = -(g[o + KP] * e1 + g[o + KI] * z1 + g[o + KD] * de1)
     tau2 = -(g[o + KP + 1] * e2 + g[o + KI + 1] * z2 + g[o + KD + 1] * de2)
+    kp1 = g[o + KP]
+    kp2 = g[o + KP + 1]
+    if kp1 > 0.0:
+        e1 -= b1 / kp1
+    if kp2 > 0.0:
+        e2 -= b2 / kp2
     return tau1, tau2, e1, e2
 
 
