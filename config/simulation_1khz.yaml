@@ -63,10 +63,14 @@ controller_node:
       adaptive_law: lyapunov       # lyapunov (dK/dt = -xi s) | paper (eq 25 as printed)
       switching_gain: upsilon      # the undefined k-hat of eq (26): upsilon | estimate_norm
       estimate_limit_nm: [60.0, 20.0]
-    ccc:                           # eq (41): Kp [N/m], Kd [N s/m]
-      kp: 5000.0
-      kd: 100.0
+    ccc:                           # designed: contour-sim ccc-gains --config <this file> --path parabolic
+      kp: 1.25e+6                  # eq (41) [N/m]: m_n omega^2, omega = 573 rad/s (half the 1 ms bound)
+      kd: 3.05e+3                  # eq (41) [N s/m]: 2 zeta omega m_n, zeta = 0.7
+      force_limit_n: 88.5          # the torque the planned motion leaves free, along the normal
+      reference_gain: 1.34         # form reference (k, half its 1 ms bound)
+      correction_limit_m: 4.59e-4  # form reference
       sign: negative_feedback      # negative_feedback | paper (eq 42 as printed)
+      form: torque_unintegrated    # torque (eq 42) | torque_unintegrated | reference (docs/model.md 5.1)
     model_error:
       mass_scale: [1.0, 1.0]
       inertia_scale: [1.0, 1.0]

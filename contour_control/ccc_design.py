@@ -27,26 +27,34 @@ path. The contour force bound is the torque the planned motion leaves unused
 
 from __future__ import annotations
 
+import argparse
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from contour_control.contour import contour_error_row
+from contour_control.control.cross_coupling import CrossCouplingGains
 from contour_control.control.factory import JOINT_CONTROLLERS, ControllerConfig
 from contour_control.control.sliding_surface import surface
 from contour_control.model.two_link import TwoLinkParams, coriolis, gravity, inertia, jacobian
-from contour_control.params import Config
+from contour_control.params import Config, load_config
+from contour_control.planning.trajectory import PROFILES
 from contour_control.reference import DDQ1, DDQ2, DQ1, DQ2, Q1, Q2, X, Y
 from contour_control.runs import trajectory_for
-from contour_control.simulation import grid_spacing, reference_grid
+from contour_control.simulation import reference_grid
 
 GAIN_MARGIN = 2.0
 """The recommended gains keep the loop stable at this multiple of themselves."""
 STABLE_RADIUS = 1.0 - 1e-9
 """A loop is stable when every eigenvalue of its one-step map lies inside this radius."""
+DESIGN_SAMPLES = 4000
+"""The path is checked at the control period, or at this many points when that is more (the
+continuous mode's 1e-5 s step): the effective inertia changes on the path's own time scale."""
 OMEGA_SPAN = (1e-3, 10.0)
+REFERENCE_GAIN_SPAN = (1e-6, 100.0)
+"""The reference gains k searched [-] (100: ``ccc.reference_gain``'s bound)."""
 """The bandwidths searched, as omega times the loop's step [-]."""
 
 
@@ -271,11 +279,19 @@ class GainDesign:
     kp: float
     kd: float
     headroom_nm: tuple[float, float]
-    """Torque limit minus the joint controller's steady peak, per joint [N m]."""
+    """Torque limit minus the torque the planned motion needs, per joint [N m]."""
     force_limit_n: float
     reference_gain_bound: float
+    """Largest stable reference gain k of the reference form (100: the search's end) [-]."""
     reference_gain: float
+    """The recommended k, stable at twice itself [-]."""
     correction_limit_m: float
+
+
+def schema_bound(name: str) -> float:
+    """The upper bound of parameter ``ccc.<name>`` in the schema."""
+    rule = next(f for f in fields(CrossCouplingGains) if f.name == name).metadata["param"]
+    return float(rule.le)
 
 
 def design_gains(config: Config, path: str | None = None, damping: float = 0.7,
@@ -296,10 +312,9 @@ def design_gains(config: Config, path: str | None = None, damping: float = 0.7,
         raise ValueError(f"bandwidth must be in (0, 1e6] rad/s, got {bandwidth}")
     timing = LoopTiming.of(config, delay_s)
     sim = config.simulation
-    spacing, count = grid_spacing(sim)
-    rows = reference_grid(trajectory_for(config, path), spacing, count)
-    if timing.continuous:
-        rows = rows[::2]  # the integration steps (the grid also holds the RK4 half steps)
+    spacing = max(timing.period_s, sim.duration_s / DESIGN_SAMPLES)
+    rows = reference_grid(trajectory_for(config, path), spacing,
+                          int(sim.duration_s / spacing) + 1)
     loops = path_loops(rows, config.control_model, config.controller, law)
     m = loops.inertia_kg
     light = int(np.argmin(m))
@@ -323,10 +338,17 @@ def design_gains(config: Config, path: str | None = None, damping: float = 0.7,
                       f"(m_n = {m_ref:.3g} kg)")
         if bandwidth is not None:
             limited_by += f"; {bandwidth:g} rad/s was asked for"
+    schema_omega = min(math.sqrt(schema_bound("kp") / m_ref),
+                       schema_bound("kd") / (2.0 * damping * m_ref))
+    if omega > schema_omega:
+        omega = schema_omega
+        limited_by = (f"the parameter bounds ccc.kp <= {schema_bound('kp'):g} N/m, "
+                      f"ccc.kd <= {schema_bound('kd'):g} N s/m")
     kp, kd = gains(omega)
-    k_bound = largest_stable(lambda k: reference_form_stable(loops, timing, k), 1e-6, 100.0)
+    k_bound = largest_stable(lambda k: reference_form_stable(loops, timing, k),
+                             *REFERENCE_GAIN_SPAN)
     k_margin = largest_stable(
-        lambda k: reference_form_stable(loops, timing, GAIN_MARGIN * k), 1e-6, 100.0)
+        lambda k: reference_form_stable(loops, timing, GAIN_MARGIN * k), *REFERENCE_GAIN_SPAN)
     headroom = torque_headroom(config, rows)
     force = min(h / float(np.abs(loops.coupling_m_per_rad[:, i]).max())
                 for i, h in enumerate(headroom))
@@ -338,8 +360,9 @@ def design_gains(config: Config, path: str | None = None, damping: float = 0.7,
         lightest_t_s=float(loops.t_s[light]),
         joint_stable=joint_stable, omega_bound=bound, omega_requested=bandwidth,
         omega=omega, limited_by=limited_by, kp=kp, kd=kd, headroom_nm=headroom,
-        force_limit_n=force, reference_gain_bound=k_bound, reference_gain=k_margin,
-        correction_limit_m=correction)
+        force_limit_n=min(force, schema_bound("force_limit_n")),
+        reference_gain_bound=k_bound, reference_gain=k_margin,
+        correction_limit_m=min(correction, schema_bound("correction_limit_m")))
 
 
 def planned_torque(rows: np.ndarray, model: TwoLinkParams, variant: str) -> np.ndarray:
@@ -365,3 +388,75 @@ def torque_headroom(config: Config, rows: np.ndarray) -> tuple[float, float]:
                                  config.controller.model_coriolis)).max(axis=0)
     limit = config.torque_limit_nm
     return tuple(max(0.0, float(limit[i] - need[i])) for i in range(2))
+
+
+def format_design(design: GainDesign, source: str) -> str:
+    """The design as a user reads it: the loop, the inertia along the normal, the gains with
+    the bound that limits them, and the ``ccc`` section to paste into the file."""
+    d = design
+    t = d.timing
+    loop = (f"continuous, RK4 step {t.period_s:g} s" if t.continuous else
+            f"sampled, period {1e3 * t.period_s:g} ms, command delay {1e3 * t.delay_s:g} ms")
+    lo, mid, hi = d.inertia_kg
+    lines = [
+        f"CCC gain design for {source}: joint controller {d.law}, {d.path} path",
+        f"loop: {loop}",
+        f"effective inertia along the path normal, m_n = 1 / (C M^-1 C^T): min {lo:.3g} kg "
+        f"(t = {d.lightest_t_s:.3f} s), median {mid:.3g} kg, max {hi:.3g} kg",
+    ]
+    if not d.joint_stable:
+        lines.append("the joint loop alone is unstable along the path normal at this "
+                     "timing: no compensation gains can be recommended")
+        return "\n".join(lines)
+    lines += [
+        f"contour loop of the torque forms: damping {d.damping:g}, bandwidth {d.omega:.4g} "
+        f"rad/s (stable up to {d.omega_bound:.4g} rad/s at m_n = {lo:.3g} kg)",
+        f"  limited by {d.limited_by}",
+        _row("ccc.kp", d.kp, "N/m", "Kp = m_n omega^2"),
+        _row("ccc.kd", d.kd, "N s/m", "Kd = 2 zeta omega m_n"),
+        _row("ccc.force_limit_n", d.force_limit_n, "N",
+             f"torque headroom [{d.headroom_nm[0]:.3g}, {d.headroom_nm[1]:.3g}] N m "
+             "over max |C_i|"),
+        f"reference form: k stable up to {d.reference_gain_bound:.4g}"
+        + (" (the search's end)" if d.reference_gain_bound >= REFERENCE_GAIN_SPAN[1] else ""),
+        _row("ccc.reference_gain", d.reference_gain, "", f"gain margin {GAIN_MARGIN:g}"),
+        _row("ccc.correction_limit_m", d.correction_limit_m, "m",
+             "torque headroom over max |K v_i|"),
+        "the ccc section, rounded (every form; ccc.form chooses):",
+        f"    ccc: {{kp: {d.kp:.3g}, kd: {d.kd:.3g}, force_limit_n: {d.force_limit_n:.3g}, "
+        f"reference_gain: {d.reference_gain:.3g}, correction_limit_m: "
+        f"{d.correction_limit_m:.3g}}}",
+    ]
+    return "\n".join(lines)
+
+
+def _row(name: str, value: float, unit: str, note: str) -> str:
+    return f"  {name:<24} {value:11.4g} {unit:<6} {note}"
+
+
+def main(argv: list[str]) -> int:
+    """``contour-sim ccc-gains ARGS``: print the design; exit status 0, 1 when the joint loop
+    alone is unstable (nothing to recommend)."""
+    p = argparse.ArgumentParser(prog="contour-sim ccc-gains",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", required=True)
+    p.add_argument("--path", choices=PROFILES, default=None,
+                   help="the path to design on (default: the file's planner.profile)")
+    p.add_argument("--controller", choices=JOINT_CONTROLLERS, default=None,
+                   help="the joint controller (default: the file's controller.type)")
+    p.add_argument("--damping", type=float, default=0.7,
+                   help="damping ratio of the contour loop (default 0.7)")
+    p.add_argument("--bandwidth", type=float, default=None,
+                   help="contour-loop bandwidth [rad/s] (default: the largest with the "
+                   "gain margin)")
+    p.add_argument("--delay", type=float, default=None,
+                   help="sample -> torque delay [s] (default: simulation.command_delay_s)")
+    args = p.parse_args(argv)
+    config = load_config(args.config)
+    try:
+        design = design_gains(config, args.path, args.damping, args.bandwidth, args.delay,
+                              args.controller)
+    except ValueError as exc:
+        p.error(str(exc))
+    print(format_design(design, args.config))
+    return 0 if design.joint_stable else 1

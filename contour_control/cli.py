@@ -4,6 +4,8 @@
                 [--plots DIR] [--json] [--export-trajectory FILE.csv] [--workers N]
     contour-sim stability --config config/simulation.yaml [--controller NAME|all]
     contour-sim ccc-study --config config/simulation.yaml [--path raw|parabolic]
+    contour-sim ccc-gains --config config/simulation_1khz.yaml [--path raw|parabolic]
+                [--controller pid|ntsmc|antsmc] [--damping Z] [--bandwidth W] [--delay S]
     contour-sim delay-study --config config/experiment.yaml [--delays 0,0.001,0.002]
     contour-sim campaign --config ... --scenarios N   (see docs/campaign.md)
 
@@ -253,6 +255,10 @@ def main(argv: list[str] | None = None) -> int:
             from contour_control.ccc_study import main as study_main
 
             return study_main(argv[1:])
+        if argv and argv[0] == "ccc-gains":
+            from contour_control.ccc_design import main as gains_main
+
+            return gains_main(argv[1:])
         if argv and argv[0] == "delay-study":
             from contour_control.delay_study import main as delay_main
 

@@ -127,3 +127,34 @@ def ros_helpers() -> Any:
         node_kwargs=node_kwargs, spin_until=spin_until, overrides=overrides,
         SIM_1KHZ=SIM_1KHZ, REPO=REPO,
     )
+
+
+@pytest.fixture(scope="session")
+def pin_arm() -> tuple[Any, Any, Any, int]:
+    """The Section 5.1 arm built in Pinocchio: revolute z joints, links along x, the centre of
+    mass at r_i on the link, inertia I_i about the centre of mass, gravity along -y."""
+    pin = pytest.importorskip("pinocchio")
+    import numpy as np
+    from support import ARM
+
+    p = ARM
+    model = pin.Model()
+    model.gravity.linear = np.array([0.0, -p.g, 0.0])
+    j1 = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "joint1")
+    model.appendBodyToJoint(
+        j1,
+        pin.Inertia(p.m1, np.array([p.r1, 0.0, 0.0]), np.diag([1.0, 1.0, p.i1])),
+        pin.SE3.Identity(),
+    )
+    j2 = model.addJoint(
+        j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([p.l1, 0.0, 0.0])), "joint2"
+    )
+    model.appendBodyToJoint(
+        j2,
+        pin.Inertia(p.m2, np.array([p.r2, 0.0, 0.0]), np.diag([1.0, 1.0, p.i2])),
+        pin.SE3.Identity(),
+    )
+    tip = model.addFrame(
+        pin.Frame("tip", j2, pin.SE3(np.eye(3), np.array([p.l2, 0.0, 0.0])), pin.FrameType.OP_FRAME)
+    )
+    return pin, model, model.createData(), tip

@@ -112,7 +112,9 @@ def khz_config(controller_type: str = "ccc_antsmc") -> ControllerConfig:
         switching=SwitchingGains(upsilon=(180.0, 34.0), norm="elementwise"),
         ntsmc=NTSMCGains(UNCERTAINTY_BOUND_NM),
         antsmc=ANTSMCGains(2000.0, "lyapunov", "upsilon", (60.0, 20.0)),
-        ccc=CrossCouplingGains(kp=5000.0, kd=100.0, sign="negative_feedback"),
+        ccc=CrossCouplingGains(kp=1.25e6, kd=3.05e3, sign="negative_feedback",
+                               form="torque_unintegrated", force_limit_n=88.5,
+                               reference_gain=1.34, correction_limit_m=4.59e-4),
     )
 
 

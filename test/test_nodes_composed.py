@@ -5,6 +5,7 @@ destroying the node stops the loop with zero torque."""
 
 from __future__ import annotations
 
+import re
 import time
 from itertools import pairwise
 from typing import Any
@@ -106,7 +107,10 @@ def test_composed_node_rejects_a_file_value_of_the_wrong_type(
     from contour_control.params import ConfigError
 
     bad = tmp_path / "int_gain.yaml"
-    bad.write_text(ros_helpers.SIM_1KHZ.read_text().replace("kp: 5000.0", "kp: 5000"))
+    text, count = re.subn(r"(\n\s+ccc:[^\n]*\n\s+kp: )[^\s#]+", r"\g<1>5000",
+                          ros_helpers.SIM_1KHZ.read_text())
+    assert count == 1
+    bad.write_text(text)
     with pytest.raises(ConfigError, match=r"ccc\.kp"):
         ComposedNode(context=rclpy_context,
                      parameter_overrides=[Parameter("config_file", value=str(bad))])

@@ -6,36 +6,47 @@ controller steps on the same states, so the joint and contour errors agree to 1e
 a bridge offers a state again (it does after half the watchdog timeout without a reply, as
 on a loaded machine), the controller answers the repeat too, and that second answer can
 reach the bridge after it has moved on to the next step; the bridge must still apply each
-step's own command. The second test makes both happen on every step.
+step's own command. The second test makes both happen on every step. The first runs once
+for each form of the contour compensation (``ccc.form``), set on the controller node only.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
+from contour_control.control.cross_coupling import CCC_FORMS
 from contour_control.params import load_config
-from contour_control.runs import run_one
+from contour_control.runs import Run, run_one
 
 SIM_1KHZ = Path(__file__).resolve().parents[1] / "config" / "simulation_1khz.yaml"
 
 STEPS = 3000  # duration_s 3.0 at 1 kHz
 
 
-@pytest.fixture(scope="module")
-def contour_sim_run() -> Any:
+FILE_FORM = load_config(SIM_1KHZ).controller.ccc.form
+
+
+@cache
+def contour_sim_run(form: str = FILE_FORM) -> Run:
+    """contour-sim's sampled run of the file on the raw path, with ``ccc.form`` = ``form``."""
     config = load_config(SIM_1KHZ)
+    c = config.controller
+    config = replace(config, controller=replace(c, ccc=replace(c.ccc, form=form)))
     return run_one(config, "raw", config.controller.type)
 
 
-def _lockstep_run(executor: Any, context: Any, helpers: Any, steps: int,
-                  late_answers: bool) -> tuple[Any, np.ndarray, np.ndarray, list[float]]:
-    """Run planner, controller and bridge for ``steps`` lockstep steps; returns the bridge
-    node, the first steps + 1 joint errors (n, 2), contour errors (n,) and state stamps.
+def _lockstep_run(executor: Any, context: Any, helpers: Any, steps: int, late_answers: bool,
+                  form: str = FILE_FORM) -> tuple[Any, np.ndarray, np.ndarray, list[float]]:
+    """Run planner, controller and bridge for ``steps`` lockstep steps, the controller with
+    ``ccc.form`` = ``form``; returns the bridge node, the first steps + 1 joint errors (n, 2),
+    contour errors (n,) and state stamps.
 
     ``late_answers``: the bridge offers every state again on every cycle, and every command
     reaches it a second time (republished as it was sent: the controller's answer to a
@@ -52,7 +63,8 @@ def _lockstep_run(executor: Any, context: Any, helpers: Any, steps: int,
     from hardware_bridge.bridge_node import BridgeNode
 
     planner = PlannerNode(**node_kwargs(context))
-    controller = ControllerNode(**node_kwargs(context, use_sim_time=True))
+    controller = ControllerNode(**node_kwargs(context, use_sim_time=True,
+                                              **{"ccc.form": form}))
     bridge = BridgeNode(**node_kwargs(context))  # sim, lockstep: the file's section
     for node in (planner, controller, bridge):
         executor.add_node(node)
@@ -100,16 +112,21 @@ def _lockstep_run(executor: Any, context: Any, helpers: Any, steps: int,
     return bridge, np.array(tracking[:n])[:, 2:4], np.array(contour[:n])[:, 2], states
 
 
+@pytest.mark.parametrize("form", CCC_FORMS)
 def test_lockstep_reproduces_contour_sim(ros_executor: Any, rclpy_context: Any,
-                                         contour_sim_run: Any, ros_helpers: Any) -> None:
-    _, e, eps, states = _lockstep_run(ros_executor, rclpy_context, ros_helpers, STEPS, False)
+                                         ros_helpers: Any, form: str) -> None:
+    if form != FILE_FORM:  # each form is a run of its own
+        assert np.abs(contour_sim_run(form).result.contour_error[500:]
+                      - contour_sim_run().result.contour_error[500:]).max() > 1e-6
+    _, e, eps, states = _lockstep_run(ros_executor, rclpy_context, ros_helpers, STEPS, False,
+                                      form)
     n = STEPS + 1
-    ref = contour_sim_run.result
+    ref = contour_sim_run(form).result
     np.testing.assert_allclose(e, ref.joint_error[:n], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(eps, ref.contour_error[:n], rtol=1e-9, atol=1e-12)
     rms_e = np.sqrt(np.mean(e**2, axis=0))
     rms_eps = math.sqrt(float(np.mean(eps**2)))
-    m = contour_sim_run.metrics
+    m = contour_sim_run(form).metrics
     assert rms_e == pytest.approx(m.rms_joint_error_rad, rel=1e-9)
     assert rms_eps == pytest.approx(m.rms_contour_error_m, rel=1e-9)
     # /clock-stamped states on the 1 ms grid
@@ -117,13 +134,13 @@ def test_lockstep_reproduces_contour_sim(ros_executor: Any, rclpy_context: Any,
 
 
 def test_lockstep_is_exact_when_every_state_is_offered_again(
-        ros_executor: Any, rclpy_context: Any, contour_sim_run: Any, ros_helpers: Any) -> None:
+        ros_executor: Any, rclpy_context: Any, ros_helpers: Any) -> None:
     steps = 400
     bridge, e, eps, _ = _lockstep_run(ros_executor, rclpy_context, ros_helpers, steps, True)
     counters = bridge.sequencer.counters
     assert counters.resends > 0, "no state was offered twice: the test tests nothing"
     assert counters.stale_commands > 0, "no late answer to a resent state reached the bridge"
     n = steps + 1
-    ref = contour_sim_run.result
+    ref = contour_sim_run().result
     np.testing.assert_allclose(e, ref.joint_error[:n], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(eps, ref.contour_error[:n], rtol=1e-9, atol=1e-12)
