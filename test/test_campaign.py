@@ -506,6 +506,8 @@ def test_paired_change_compares_scenario_by_scenario_where_both_completed() -> N
     assert rms["share_better"] == pytest.approx(2 / 3)
     assert rms["median_change"] == pytest.approx(-0.25)
     assert rms["p5_change"] < rms["median_change"] < rms["p95_change"]
+    assert rms["worst_change"] == pytest.approx(0.1)
+    assert rms["share_halved"] == pytest.approx(1 / 3)  # -50 % counts as halved
     peak = pair["steady_max_contour_error_m"]
     assert peak["median_change"] == pytest.approx(0.0)
     assert peak["share_better"] == pytest.approx(1 / 3)

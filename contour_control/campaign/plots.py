@@ -124,8 +124,10 @@ def plot_ccc_change(campaign: CampaignResult, out_dir: str | Path) -> Path | Non
         for (path, ctrl), change in zip(pairs, changes, strict=True):
             ax.hist(change, bins=bins, histtype="step", lw=1.2,
                     label=f"{ctrl} vs {ctrl.removeprefix('ccc_')}, {path} "
-                          f"({100 * (change < 0).mean():.0f}% better)")
+                          f"({100 * (change < 0).mean():.0f}% better, "
+                          f"{100 * (change <= -50.0).mean():.0f}% halved)")
         ax.axvline(0.0, color="k", lw=0.8)
+        ax.axvline(-50.0, color="k", lw=0.8, ls="--")  # CCC halves the error left of it
         ax.set_xlabel("change with CCC [%] (negative = CCC better)")
         ax.set_ylabel("scenarios")
         ax.set_title(f"{title}, scenario by scenario", fontsize=10)

@@ -52,8 +52,9 @@ def paired_change(base: BatchResult, compensated: BatchResult) -> dict[str, Any]
 
     Both results hold the same scenarios (one :class:`ScenarioSet`), so each scenario is its
     own control: the relative change ``compensated / base - 1`` of the steady RMS and steady
-    maximum contour error over the scenarios where both runs completed, its median and 5-95 %
-    range, and the share of those scenarios in which the compensated run is better.
+    maximum contour error over the scenarios where both runs completed, its median, 5-95 %
+    range and worst (largest) value, and the shares of those scenarios in which the
+    compensated run is better, and at least twice as good (change <= -50 %).
     """
     out: dict[str, Any] = {}
     for name in ("steady_rms_contour_error_m", "steady_max_contour_error_m"):
@@ -61,11 +62,13 @@ def paired_change(base: BatchResult, compensated: BatchResult) -> dict[str, Any]
         if change.size:
             p5, med, p95 = np.percentile(change, (5.0, 50.0, 95.0))
             out[name] = {"scenarios": int(change.size), "share_better": float((change < 0).mean()),
+                         "share_halved": float((change <= -0.5).mean()),
                          "median_change": float(med), "p5_change": float(p5),
-                         "p95_change": float(p95)}
+                         "p95_change": float(p95), "worst_change": float(change.max())}
         else:
-            out[name] = {"scenarios": 0, "share_better": math.nan, "median_change": math.nan,
-                         "p5_change": math.nan, "p95_change": math.nan}
+            out[name] = {"scenarios": 0, "share_better": math.nan, "share_halved": math.nan,
+                         "median_change": math.nan, "p5_change": math.nan,
+                         "p95_change": math.nan, "worst_change": math.nan}
     return out
 
 
@@ -215,12 +218,15 @@ def format_table(
         lines += ["", "contour compensation, scenario by scenario (CCC run / joint controller "
                   "alone - 1, where both completed)",
                   f"{'controller':<12}{'against':<9}{'path':<11}{'runs':>6}"
-                  f"{'steady RMS contour':^34}{'steady max |contour|':^34}",
-                  f"{'':<38}" + f"{'better':>8}{'median':>9}{'p5':>8}{'p95':>9}" * 2]
+                  f"{'steady RMS contour':^51}{'steady max |contour|':^51}",
+                  f"{'':<38}" + 2 * (f"{'better':>8}{'halved':>8}{'median':>9}{'p5':>8}"
+                                     f"{'p95':>9}{'worst':>9}")]
         for p in pairs:
             figs = "".join(
-                f"{100 * c['share_better']:7.0f}%{100 * c['median_change']:+8.1f}%"
+                f"{100 * c['share_better']:7.0f}%{100 * c['share_halved']:7.0f}%"
+                f"{100 * c['median_change']:+8.1f}%"
                 f"{100 * c['p5_change']:+7.1f}%{100 * c['p95_change']:+8.1f}%"
+                f"{100 * c['worst_change']:+8.1f}%"
                 for c in (p["steady_rms_contour_error_m"], p["steady_max_contour_error_m"])
             )
             n = p["steady_rms_contour_error_m"]["scenarios"]
