@@ -3,13 +3,15 @@ plus contour error and torque over time. Matplotlib with the Agg backend: files 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import numpy as np
 
 from contour_control.simulation import SimulationResult
 
@@ -21,6 +23,8 @@ LABELS = {
     "ccc_pid": "CCC-PID",
     "ccc_ntsmc": "CCC-NTSMC",
 }
+MAP_SPAN = 100.0
+"""The CCC map's colours run from 1 / MAP_SPAN to MAP_SPAN [-]."""
 
 
 def _label(name: str) -> str:
@@ -100,3 +104,40 @@ def _joint_panels(
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     return fig
+
+
+def plot_ccc_map(ratios: np.ndarray, rows: Sequence[str], columns: Sequence[str],
+                 panels: Sequence[str], target: Path, title: str) -> Path:
+    """The CCC map of ``contour-sim ccc-study``: one heatmap panel per joint controller
+    (``panels``), a row per scenario and a column per CCC setting, coloured by the steady RMS
+    contour error with CCC / without it on a log scale centred on 1 (blue: CCC helps, red: it
+    hurts; saturated beyond :data:`MAP_SPAN` either way), each cell annotated with its
+    ratio; ``ratios`` is (panel, row, column) [-], NaN where a run tripped (grey). Returns
+    ``target``."""
+    from matplotlib.colors import LogNorm
+
+    norm = LogNorm(vmin=1.0 / MAP_SPAN, vmax=MAP_SPAN)
+    cmap = plt.get_cmap("RdBu_r").copy()
+    cmap.set_bad("0.8")
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 + 2.9 * len(panels),
+                                                      1.4 + 0.42 * len(rows)),
+                             sharey=True, squeeze=False)
+    image = None
+    for k, ax in enumerate(axes[0]):
+        image = ax.imshow(np.ma.masked_invalid(ratios[k]), cmap=cmap, norm=norm,
+                          aspect="auto")
+        for (i, j), r in np.ndenumerate(ratios[k]):
+            text = f"{r:.2g}" if math.isfinite(r) else "trip"
+            dark = math.isfinite(r) and abs(math.log10(r)) > 0.6 * math.log10(MAP_SPAN)
+            ax.text(j, i, text, ha="center", va="center", fontsize=7.5,
+                    color="white" if dark else "black")
+        ax.set_xticks(range(len(columns)), columns, rotation=35, ha="right", fontsize=8)
+        ax.set_yticks(range(len(rows)), rows, fontsize=8)
+        ax.set_title(panels[k], fontsize=10)
+    bar = fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8, pad=0.02)
+    bar.set_label("steady RMS contour error, with CCC / without [-]")
+    fig.suptitle(title, fontsize=10)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(target, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return target
