@@ -117,8 +117,7 @@ def plot_ccc_map(ratios: np.ndarray, rows: Sequence[str], columns: Sequence[str]
     from matplotlib.colors import LogNorm
 
     norm = LogNorm(vmin=1.0 / MAP_SPAN, vmax=MAP_SPAN)
-    cmap = plt.get_cmap("RdBu_r").copy()
-    cmap.set_bad("0.8")
+    cmap = plt.get_cmap("RdBu_r").with_extremes(bad="0.8")
     fig, axes = plt.subplots(1, len(panels), figsize=(3.6 + 2.9 * len(panels),
                                                       1.4 + 0.42 * len(rows)),
                              sharey=True, squeeze=False)
