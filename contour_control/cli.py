@@ -3,7 +3,7 @@
     contour-sim --config config/simulation.yaml [--controller NAME|all] [--path raw|parabolic|both]
                 [--plots DIR] [--json] [--export-trajectory FILE.csv] [--workers N]
     contour-sim stability --config config/simulation.yaml [--controller NAME|all]
-    contour-sim ccc-study --config config/simulation.yaml [--path raw|parabolic]
+    contour-sim ccc-study --config config/simulation_1khz.yaml [--plots DIR] [--json]
     contour-sim ccc-gains --config config/simulation_1khz.yaml [--path raw|parabolic]
                 [--controller pid|ntsmc|antsmc] [--damping Z] [--bandwidth W] [--delay S]
     contour-sim delay-study --config config/experiment.yaml [--delays 0,0.001,0.002]
