@@ -10,7 +10,7 @@ decide whether the layer pays:
   paper's files the triangle of eq 47, corners and all), a straight line and the rounded
   rectangle of config/rounded_rectangle.yaml (lines and arcs);
 * the fault of the file, on or off;
-* the CCC gains and form (:data:`SETTINGS`): the file's, or designed by
+* the CCC gains and form (:data:`SETTINGS`): the paper's in SI, the file's, or designed by
   :func:`contour_control.ccc_design.design_gains` for the scenario's controller, path and
   loop timing, in each of the three forms of ``ccc.form``.
 
@@ -132,16 +132,25 @@ class CCCSetting:
     """``ccc.form`` of designed gains (the file's setting keeps the file's form)."""
     multiple: float = 1.0
     """Designed gains times this (Kp, Kd or the reference gain k; not the bounds) [-]."""
+    fixed: tuple[float, float] | None = None
+    """(Kp [N/m], Kd [N s/m]) in eq (42)'s torque form without a force bound, instead of the
+    file's or designed gains."""
 
 
+PAPER_GAINS_SI = (5000.0, 1000.0)
+"""The paper's Kp = 500, Kd = 100 per path unit (eq 47's unit 0.1 m) in SI (docs/model.md
+section 5)."""
 SETTINGS = (
-    CCCSetting("file gains", False),
-    CCCSetting("designed, torque", True, "torque"),
-    CCCSetting("designed, unintegrated", True, "torque_unintegrated"),
-    CCCSetting("designed, reference", True, "reference"),
-    CCCSetting("designed/10, unintegr.", True, "torque_unintegrated", 0.1),
+    CCCSetting("paper SI", False, fixed=PAPER_GAINS_SI),
+    CCCSetting("file", False),
+    CCCSetting("torque", True, "torque"),
+    CCCSetting("unintegr.", True, "torque_unintegrated"),
+    CCCSetting("reference", True, "reference"),
+    CCCSetting("unintegr./10", True, "torque_unintegrated", 0.1),
 )
-"""The CCC settings compared with the joint controller alone."""
+"""The CCC settings compared with the joint controller alone: the paper's gains in SI in
+eq (42)'s form, the file's ``ccc`` group, and gains designed for the scenario in each form
+(the last at a tenth of the designed Kp, Kd)."""
 
 
 # ----------------------------------------------------------------------------- factors
@@ -297,6 +306,10 @@ class StudyResult:
 def ccc_config(config: Config, setting: CCCSetting, design: GainDesign | None) -> Config:
     """``config`` with the ``ccc`` group of ``setting``: the file's, or ``design``'s gains
     for the setting's form (negative-feedback sign, the design's bounds)."""
+    if setting.fixed is not None:
+        ccc = replace(config.controller.ccc, sign="negative_feedback", form="torque",
+                      kp=setting.fixed[0], kd=setting.fixed[1], force_limit_n=1e7)
+        return replace(config, controller=replace(config.controller, ccc=ccc))
     if not setting.designed:
         return config
     ccc = replace(
@@ -394,7 +407,7 @@ def format_study(result: StudyResult, base: Config, scenarios: Sequence[Scenario
     poles, the steady RMS contour error without CCC, and with CCC / without per setting."""
     cut = base.metrics.transient_cut_s
     width = max(len(s.label) for s in scenarios)
-    head = "".join(f" {c.label[:23]:>23}" for c in settings)
+    head = "".join(f" {c.label:>12}" for c in settings)
     lines = [f"CCC map of {base.source}: steady RMS contour error (t >= {cut:g} s), with CCC "
              "/ without (below 1: CCC helps)"]
     for law in laws:
@@ -403,12 +416,17 @@ def format_study(result: StudyResult, base: Config, scenarios: Sequence[Scenario
         for s in scenarios:
             w = result.bandwidth_rad_s[s, law]
             without = result.cell(s, law, settings[0]).without_m
-            cells = "".join(f" {_ratio_text(result.cell(s, law, c).ratio):>23}"
+            cells = "".join(f" {_ratio_text(result.cell(s, law, c).ratio):>12}"
                             for c in settings)
             lines.append(f"{s.label:<{width}} {w[0]:7.0f},{w[1]:7.0f} {without:11.3e}{cells}")
     lines += ["", "w1, w2: slowest pole of each joint's loop linearised at e = 0 on the true "
-              "plant; designed: contour-sim ccc-design's rule (docs/model.md 5.2) for that "
-              "scenario's controller and path; NTSMC has no integrator (unintegrated = torque)."]
+              "plant.",
+              f"paper SI: Kp {PAPER_GAINS_SI[0]:g} N/m, Kd {PAPER_GAINS_SI[1]:g} N s/m in "
+              "eq (42)'s form; file: the file's ccc group; torque, unintegr., reference: "
+              "gains designed",
+              "for the scenario's controller and path by contour-sim ccc-gains' rule "
+              "(docs/model.md 5.2), in that ccc.form; unintegr./10: a tenth of those Kp, Kd.",
+              "NTSMC has no integrator (unintegr. = torque)."]
     return "\n".join(lines)
 
 

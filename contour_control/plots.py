@@ -126,7 +126,8 @@ def plot_ccc_map(ratios: np.ndarray, rows: Sequence[str], columns: Sequence[str]
         image = ax.imshow(np.ma.masked_invalid(ratios[k]), cmap=cmap, norm=norm,
                           aspect="auto")
         for (i, j), r in np.ndenumerate(ratios[k]):
-            text = f"{r:.2g}" if math.isfinite(r) else "trip"
+            text = ("trip" if not math.isfinite(r)
+                    else f"{r:.0e}".replace("e-0", "e-") if r < 0.01 else f"{r:.2g}")
             dark = math.isfinite(r) and abs(math.log10(r)) > 0.6 * math.log10(MAP_SPAN)
             ax.text(j, i, text, ha="center", va="center", fontsize=7.5,
                     color="white" if dark else "black")

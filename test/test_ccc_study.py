@@ -47,7 +47,8 @@ KHZ = ROOT / "config" / "simulation_1khz.yaml"
 RECTANGLE = ROOT / "config" / "rounded_rectangle.yaml"
 SHIPPED = ROOT / "config" / "ccc_slow_joint2.yaml"
 SHIPPED_SCENARIO = Scenario(path="rectangle", slow_factor=4.0)
-DESIGNED_TORQUE = SETTINGS[1]
+BY_LABEL = {s.label: s for s in SETTINGS}
+DESIGNED_TORQUE = BY_LABEL["torque"]
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +102,7 @@ def test_the_shipped_file_is_the_studys_scenario_with_its_designed_gains(khz) ->
 @pytest.mark.parametrize("law", ["pid", "antsmc"])
 def test_a_cell_equals_a_single_run_of_its_configuration(khz, law: str) -> None:
     scenario = Scenario(path="line", slow_factor=2.0, payload=0.5)
-    setting = SETTINGS[3]  # designed, reference form
+    setting = BY_LABEL["reference"]  # designed, reference form
     (cell,) = run_study(khz, [scenario], [law], [setting]).cells
     config, profile = scenario_config(khz, scenario)
     designed = ccc_config(config, setting, design_gains(config, path=profile, law=law))
@@ -175,7 +176,9 @@ def test_the_arm_starts_at_rest_on_the_path_unless_told(khz, path: str) -> None:
 
 def test_the_file_setting_keeps_the_files_ccc_and_designed_settings_replace_it(khz) -> None:
     design = design_gains(khz, "parabolic", law="antsmc")
-    assert ccc_config(khz, SETTINGS[0], design) == khz
+    assert ccc_config(khz, BY_LABEL["file"], design) == khz
+    paper = ccc_config(khz, BY_LABEL["paper SI"], design).controller.ccc
+    assert (paper.kp, paper.kd, paper.form) == (5000.0, 1000.0, "torque")
     tenth = next(s for s in SETTINGS if s.multiple == 0.1)
     ccc = ccc_config(khz, tenth, design).controller.ccc
     assert (ccc.kp, ccc.kd) == pytest.approx((0.1 * design.kp, 0.1 * design.kd))
