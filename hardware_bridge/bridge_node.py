@@ -39,7 +39,7 @@ from contour_control.nodes.bridge_core import (
     time_ns,
 )
 from contour_control.nodes.controller_node import COMMAND_TOPIC, REFERENCE_TOPIC
-from contour_control.nodes.joint_input import RunTag, answered_stamp_ns
+from contour_control.nodes.joint_input import HOLD_PLAN, RunTag, answered_stamp_ns
 from contour_control.nodes.param_files import ParameterSources
 from contour_control.nodes.reference_table import ReferenceTableError, decode
 from contour_control.params import BRIDGE_NODE
@@ -283,7 +283,9 @@ class BridgeNode(LifecycleNode):
         if tag is None:
             return "no run"
         if self.runs.table is None:
-            return f"run {tag.run} without a reference (no following-error check yet)"
+            held = ": our controller holds the arm where it is" if tag.plan == HOLD_PLAN else ""
+            return (f"run {tag.run} without a reference{held} (no following-error check "
+                    "until the planner's table arrives)")
         return (f"run {tag.run} following plan {tag.plan} ({self.runs.table.duration_s:g} s) "
                 f"from t = {tag.t0_ns * 1e-9:.3f} s")
 

@@ -14,7 +14,7 @@ import pytest
 from contour_control.control.factory import make_controller
 from contour_control.nodes.bridge_core import FreeRunSequencer, LockstepSequencer, Runs
 from contour_control.nodes.control_core import ControlCore
-from contour_control.nodes.joint_input import JointStateMapper, RunTag
+from contour_control.nodes.joint_input import HOLD_PLAN, JointStateMapper, RunTag
 from contour_control.nodes.loop import ControlLoop
 from contour_control.nodes.reference_table import (
     FIELDS,
@@ -151,6 +151,7 @@ def test_run_tags_round_trip_and_refuse_what_is_not_one() -> None:
     tag = RunTag(3, 1_797_353_043_880_009_960, "0123456789ab")
     assert RunTag.parse(tag.label()) == tag
     assert RunTag.parse("run=1 t0=0 plan=none") == RunTag(1, 0, "none")
+    assert RunTag.parse("run=2 t0=5 plan=hold") == RunTag(2, 5, HOLD_PLAN)
     for label in ("", "base_link", "run=1 t0=-5 plan=none", "run=1 t0=0 plan=xyz",
                   "run=1 t0=0 plan=none trailing", "run=1e3 t0=0 plan=none"):
         assert RunTag.parse(label) is None, label
@@ -426,6 +427,46 @@ def test_the_free_run_watchdog_trips_within_the_timeout_plus_the_longest_tick_ga
             assert bridge.last_applied == (0.0, 0.0) and not backend.enabled
     assert t_trip is not None and bridge.fault.startswith("watchdog: no command for ")
     assert timeout < t_trip - t_last_command <= timeout + max_gap
+
+
+def test_a_free_run_bridge_without_its_reference_yet_has_the_arm_held_where_it_started(
+        config, table) -> None:
+    """DDS discovery can hand the bridge the planner's table seconds after activation (3.5 s
+    seen by hand) while the controller has it. In free run the plant does not wait: the run
+    without a table is a hold (plan ``hold``), and the controller holds the arm at the
+    position the run started from, as a ros2_control controller holds on activation. Before,
+    it sent nothing and the arm fell under gravity at zero torque; when the table came, the
+    new run started from the fallen arm and tripped the following-error bound."""
+    from dataclasses import replace
+
+    _, decoded = table
+    cfg = replace(load_bridge_file(SIM_1KHZ), mode="free_run")
+    now = [0.0]
+    backend = make_backend(cfg, clock=lambda: now[0])
+    backend.open()
+    bridge = Bridge(backend, SafetyLayer(cfg.safety, cfg.arm))
+    seq = FreeRunSequencer(bridge, Runs(), clock_ns=lambda: round(now[0] * 1e9))
+    core = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
+    core.set_reference(decoded)  # the controller has the plan, the bridge not yet
+    start = seq.start(0.0).position_rad
+    assert seq.runs.tag.plan == HOLD_PLAN
+    drift = 0.0
+    for k in range(1, 4000):
+        now[0] = k * cfg.period_s
+        if k == 1000 and seq.runs.receive(decoded):  # the table reaches the bridge at 1 s
+            seq.new_reference(now[0])
+        sample = seq.on_tick(now[0])
+        if k < 1000:
+            drift = max(drift, *np.abs(np.subtract(sample.position_rad, start)))
+        out = core.step(seq.stamp_ns, sample.position_rad, sample.velocity_rad_s,
+                        seq.runs.tag)
+        if out is not None:
+            seq.on_command(now[0], out.tau)
+    assert drift < 2e-3  # held (the fall at zero torque exceeds 0.5 rad in 1 s)
+    assert bridge.fault is None and seq.runs.tag.plan == decoded.plan_id
+    # the path followed from the held start: at its end the arm is where the plan ends
+    end = decoded.sample(decoded.duration_s)
+    assert sample.position_rad == pytest.approx((end.q1, end.q2), abs=5e-3)
 
 
 def test_the_bridge_trips_on_the_first_state_beyond_the_following_bound(table) -> None:

@@ -9,9 +9,12 @@ time is 0) and the table's plan id, and every published state names it in
 ``header.frame_id`` (:class:`~contour_control.nodes.joint_input.RunTag`). The controller
 follows the same run, so both evaluate the same reference at the same time; the safety
 layer checks every state against it (joint following error, contour error) and trips on the
-first state beyond a bound: the torque applied after that state is zero. Without a table the
-run's plan is ``none``: only the watchdog and the position limits apply, and our controller
-sends nothing.
+first state beyond a bound: the torque applied after that state is zero. Without a table
+only the watchdog and the position limits apply, and the run's plan says what our controller
+does: ``none`` in lockstep (the plant waits for a command: the controller sends nothing, and
+the scenario starts from its initial state when the table comes), ``hold`` in free run (the
+plant runs on: the controller holds the arm where the run started, as a ros2_control
+controller holds its position on activation, until the table starts a new run).
 
 **Lockstep** (``backend.mode: lockstep``): the state of step k is published, then the plant
 waits. The answer for step k is the first command that either carries the tag of step k's
@@ -32,7 +35,7 @@ run from t = 0).
 checks it against the run's reference and applies the latest accepted command.
 
 In both modes the watchdog starts with the first accepted command: until a controller has
-spoken, zero torque is held (a bridge activated before DDS discovery has matched the
+spoken, zero torque is applied (a bridge activated before DDS discovery has matched the
 controller must not trip). After that, silence longer than the timeout trips it.
 """
 
@@ -41,7 +44,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from contour_control.nodes.joint_input import NO_PLAN, RunTag
+from contour_control.nodes.joint_input import HOLD_PLAN, NO_PLAN, RunTag
 from contour_control.nodes.reference_table import ReferenceTable
 from contour_control.reference import ReferenceSample
 from hardware_bridge.backends.base import JointSample
@@ -68,11 +71,12 @@ class Runs:
         self.latest: ReferenceTable | None = None
         """The newest table received (the next run follows it)."""
 
-    def start(self, t0_ns: int) -> RunTag:
-        """A new run from stamp ``t0_ns`` on the newest table (or none)."""
+    def start(self, t0_ns: int, without_table: str = NO_PLAN) -> RunTag:
+        """A new run from stamp ``t0_ns`` on the newest table, or, before the first table,
+        with plan ``without_table`` (``none`` in lockstep, ``hold`` in free run)."""
         self.number += 1
         self.table = self.latest
-        plan = self.table.plan_id if self.table is not None else NO_PLAN
+        plan = self.table.plan_id if self.table is not None else without_table
         self.tag = RunTag(self.number, t0_ns, plan)
         return self.tag
 
@@ -276,13 +280,13 @@ class FreeRunSequencer:
         self.bridge.safety.arm(now_s)
         self.sample = self.bridge.read()
         self.stamp_ns = self.clock_ns()
-        self.runs.start(self.stamp_ns)
+        self.runs.start(self.stamp_ns, HOLD_PLAN)
         self.counters.runs += 1
         return self.sample
 
     def new_reference(self, now_s: float) -> None:
         """The planner sent a table the run does not follow: a new run from the next state."""
-        self.runs.start(self.clock_ns())
+        self.runs.start(self.clock_ns(), HOLD_PLAN)
         self.counters.runs += 1
 
     def on_command(self, now_s: float, tau: Sequence[float], answers_ns: int | None = None

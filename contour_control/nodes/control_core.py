@@ -34,8 +34,8 @@ from contour_control.contour import monitor
 from contour_control.control.factory import Controller, ControllerConfig, make_controller
 from contour_control.jit import warm_up
 from contour_control.model.two_link import TwoLinkParams
-from contour_control.nodes.joint_input import NO_PLAN, RunTag
-from contour_control.nodes.reference_table import ReferenceTable
+from contour_control.nodes.joint_input import HOLD_PLAN, NO_PLAN, RunTag
+from contour_control.nodes.reference_table import ReferenceTable, hold_table
 from contour_control.reference import ReferenceSample
 
 CONTOUR_FIELDS = ("contour_error_m", "contour_error_rate_mps", "error_x_m", "error_y_m")
@@ -130,6 +130,7 @@ class ControlCore:
         self._last_out: StepOutput | None = None
         self._rate: tuple[float, ...] = ()
         self._step = 0
+        self._hold: ReferenceTable | None = None
 
     # ------------------------------------------------------------------ inputs
     def set_reference(self, table: ReferenceTable) -> None:
@@ -166,6 +167,7 @@ class ControlCore:
         self._last_out = None
         self._rate = ()
         self._step = 0
+        self._hold = None
 
     # ------------------------------------------------------------------ the step
     def is_repeat(self, stamp_ns: int, run: RunTag | None = None) -> bool:
@@ -174,10 +176,16 @@ class ControlCore:
         return (self._last_out is not None and stamp_ns == self._last_ns
                 and (run is None or run == self.run))
 
-    def table_for(self, run: RunTag | None) -> ReferenceTable | None:
-        """The table a state of ``run`` follows: the run's plan, or the newest table."""
+    def table_for(self, run: RunTag | None, q: tuple[float, float]) -> ReferenceTable | None:
+        """The table a state (at joint position ``q``) of ``run`` follows: the run's plan,
+        the hold at the run's first position (plan ``hold``), or the newest table (no run
+        tag)."""
         if run is None:
             return self.reference
+        if run.plan == HOLD_PLAN:
+            if self._hold is None:
+                self._hold = hold_table(self.arm, q)
+            return self._hold
         return self.tables.get(run.plan) if run.plan != NO_PLAN else None
 
     def step(self, stamp_ns: int, q: tuple[float, float], dq: tuple[float, float],
@@ -187,7 +195,7 @@ class ControlCore:
         if run is not None and run != self.run:
             self._restart(run)
             self.counters.runs += 1
-        table = self.table_for(run)
+        table = self.table_for(run, q)
         if table is None:
             self.counters.no_reference += 1
             self.counters.count("no reference" if run is None or run.plan == NO_PLAN

@@ -23,7 +23,7 @@ from contour_control.control.factory import ControllerConfig
 from contour_control.model.two_link import ModelError
 from contour_control.nodes import ros_common as rc
 from contour_control.nodes.control_core import ControlCore
-from contour_control.nodes.joint_input import JointStateMapper, RunTag
+from contour_control.nodes.joint_input import HOLD_PLAN, JointStateMapper, RunTag
 from contour_control.nodes.param_files import ParameterSources
 from contour_control.nodes.reference_table import ReferenceTableError, decode
 from contour_control.params import CONTROLLER_NODE, controller_config
@@ -141,7 +141,10 @@ class ControllerNode(Node):
         of a run, the first law failure of a run."""
         c = self.core.counters
         log = self.get_logger()
-        if c.runs != runs and run is not None:
+        if c.runs != runs and run is not None and run.plan == HOLD_PLAN:
+            log.info(f"bridge run {run.run} has no reference yet: holding the arm where it "
+                     "is until the bridge has the planner's table")
+        elif c.runs != runs and run is not None:
             log.info(f"following bridge run {run.run} (plan {run.plan}, reference time 0 at "
                      f"stamp {run.t0_ns * 1e-9:.6f} s)")
             self._warned_stale = self._warned_failure = False

@@ -37,8 +37,12 @@ MAX_POSITION_RAD = 1e3
 MAX_SPEED_RAD_S = 1e4
 """Largest |joint speed| a state may report [rad/s]."""
 NO_PLAN = "none"
-"""``plan`` of a run tag while the bridge has no reference."""
-_RUN_TAG = re.compile(r"run=(\d{1,18}) t0=(\d{1,19}) plan=([0-9a-f]{12}|none)")
+"""``plan`` of a lockstep run tag while the bridge has no reference: the plant waits for a
+command, so our controller sends none and the scenario starts when the reference comes."""
+HOLD_PLAN = "hold"
+"""``plan`` of a free-run tag while the bridge has no reference: the plant runs on its own
+time, so our controller holds the arm at the position of the run's first state."""
+_RUN_TAG = re.compile(r"run=(\d{1,18}) t0=(\d{1,19}) plan=([0-9a-f]{12}|none|hold)")
 
 
 def stamp_ns(sec: int, nanosec: int) -> int:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contour_control.model.two_link import TwoLinkParams
+from contour_control.model.two_link import TwoLinkParams, forward_kinematics
 from contour_control.planning import PlannerSection, PlanningError
 from contour_control.reference import (
     ARC,
@@ -38,6 +38,7 @@ from contour_control.reference import (
     WIDTH,
     ReferenceSample,
     Trajectory,
+    as_row,
     lookup,
     sample_of,
 )
@@ -140,6 +141,16 @@ class ReferenceTable:
     def sample(self, t: float) -> ReferenceSample:
         """The reference at time ``t`` [s] as a sample (see :meth:`at`)."""
         return self.at(t)[1]
+
+
+def hold_table(arm: TwoLinkParams, q: tuple[float, float]) -> ReferenceTable:
+    """The arm held at rest at joint position ``q`` [rad]: one row, (x, y) its forward
+    kinematics, no contour to follow (c_x = c_y = 0: the contour error is zero and the
+    contour compensation idle)."""
+    x, y = forward_kinematics(arm, q[0], q[1])
+    row = ReferenceSample(0.0, x, y, 0.0, 0.0, 0.0, 0.0, q[0], q[1], 0.0, 0.0, 0.0, 0.0,
+                          kind=LINE, cx=0.0, cy=0.0)
+    return ReferenceTable([tuple(float(v) for v in as_row(row))])
 
 
 def plan_id(rows: Sequence[Sequence[float]]) -> str:
