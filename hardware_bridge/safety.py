@@ -29,6 +29,10 @@ class SafetyCounters:
     commands_clamped: int = 0
     """Accepted commands with at least one joint clamped to ``torque_limit_nm``."""
     watchdog_trips: int = 0
+    own_stalls: int = 0
+    """Outputs after the bridge itself was silent longer than the command timeout: the
+    watchdog did not judge the controller on them (the commands that waited are read
+    first)."""
     position_limit_trips: int = 0
     following_error_trips: int = 0
     contour_error_trips: int = 0
@@ -54,6 +58,7 @@ class SafetyLayer:
         self.fault: str | None = "not armed"
         self._command = ZERO
         self._t_command = -math.inf
+        self._t_output = -math.inf
 
     @property
     def tripped(self) -> bool:
@@ -63,7 +68,7 @@ class SafetyLayer:
         """Clear the latch; the watchdog runs from ``t_s`` with zero torque held."""
         self.fault = None
         self._command = ZERO
-        self._t_command = t_s
+        self._t_command = self._t_output = t_s
 
     def trip(self, reason: str) -> None:
         """Latch ``reason`` (the first one is kept) and hold zero torque."""
@@ -102,7 +107,14 @@ class SafetyLayer:
         if self.fault is not None:
             return ZERO
         cfg = self.config
-        if t_s - self._t_command > cfg.command_timeout_s:
+        stalled = t_s - self._t_output > cfg.command_timeout_s
+        self._t_output = t_s
+        if t_s - self._t_command > cfg.command_timeout_s and stalled:
+            # the bridge itself did not run for longer than the timeout (a stalled process):
+            # the silence is its own, and a command may be waiting to be read; the next
+            # output judges the controller (the device-side timeouts bound the stall)
+            self.counters.own_stalls += 1
+        elif t_s - self._t_command > cfg.command_timeout_s:
             self.counters.watchdog_trips += 1
             self.trip(f"watchdog: no command for {t_s - self._t_command:.4f} s "
                       f"(> {cfg.command_timeout_s} s)")

@@ -323,7 +323,7 @@ def test_lockstep_sequencer_steps_per_command_resends_and_trips() -> None:
     assert seq.on_tick(0.003) == (None, False)
     sample, resent = seq.on_tick(0.0075)
     assert resent and sample is seq.sample
-    sample, _ = seq.on_tick(0.06)
+    sample, _ = seq.on_tick(0.015)  # 14 ms without an answer, ticks 7.5 ms apart
     assert seq.tripped and seq.counters.watchdog_trips == 1
     assert seq.bridge.last_applied == (0.0, 0.0)
     assert not seq.bridge.backend.enabled
@@ -467,6 +467,50 @@ def test_a_free_run_bridge_without_its_reference_yet_has_the_arm_held_where_it_s
     # the path followed from the held start: at its end the arm is where the plan ends
     end = decoded.sample(decoded.duration_s)
     assert sample.position_rad == pytest.approx((end.q1, end.q2), abs=5e-3)
+
+
+def test_a_stall_of_the_bridge_itself_is_not_the_controllers_silence() -> None:
+    """The bridge's process stalls for 0.3 s (six command timeouts; 0.34 s was seen by hand
+    while it decoded a late reference table) while the controller keeps sending: the first
+    tick after the stall comes before the waiting command is read. That tick must not trip
+    (before, it did: "watchdog: no command for 0.34 s"); the next one does if the controller
+    really is silent."""
+    from dataclasses import replace
+
+    def free_run(command_after_stall: bool) -> tuple[Bridge, FreeRunSequencer]:
+        cfg = replace(load_bridge_file(SIM_1KHZ), mode="free_run")
+        now = [0.0]
+        backend = make_backend(cfg, clock=lambda: now[0])
+        backend.open()
+        bridge = Bridge(backend, SafetyLayer(cfg.safety, cfg.arm))
+        seq = FreeRunSequencer(bridge, Runs(), clock_ns=lambda: round(now[0] * 1e9))
+        seq.start(0.0)
+        for k in range(1, 100):
+            now[0] = k * cfg.period_s
+            seq.on_tick(now[0])
+            seq.on_command(now[0], (1.0, 0.5))
+        now[0] += 6 * cfg.safety.command_timeout_s  # the bridge did not run
+        seq.on_tick(now[0])  # the tick is served before the command that waited
+        assert bridge.fault is None, bridge.fault
+        if command_after_stall:
+            seq.on_command(now[0], (1.0, 0.5))
+        now[0] += cfg.period_s
+        seq.on_tick(now[0])
+        return bridge, seq
+
+    bridge, _ = free_run(command_after_stall=True)
+    assert bridge.fault is None and bridge.safety.counters.own_stalls == 1
+    bridge, _ = free_run(command_after_stall=False)
+    assert bridge.fault is not None and bridge.fault.startswith("watchdog: no command for")
+
+    seq = LockstepSequencer(_bridge(), timeout_s=0.05, runs=Runs())
+    seq.start(0.0)
+    seq.on_command(0.001, (0.0, 0.0))  # commanded, step 1 offered at 0.001 s
+    seq.on_tick(0.002)
+    seq.on_tick(0.5)  # the first tick after the bridge's own stall
+    assert not seq.tripped and seq.counters.own_stalls == 1
+    seq.on_tick(0.501)  # still no command: the controller's silence
+    assert seq.tripped and seq.bridge.fault.startswith("watchdog: no command for")
 
 
 def test_the_bridge_trips_on_the_first_state_beyond_the_following_bound(table) -> None:

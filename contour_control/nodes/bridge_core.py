@@ -36,7 +36,11 @@ checks it against the run's reference and applies the latest accepted command.
 
 In both modes the watchdog starts with the first accepted command: until a controller has
 spoken, zero torque is applied (a bridge activated before DDS discovery has matched the
-controller must not trip). After that, silence longer than the timeout trips it.
+controller must not trip). After that, silence longer than the timeout trips it: the
+controller's silence, not the bridge's own. A tick that comes after the bridge itself did
+not run for longer than the timeout (its process stalled: a large message to decode, the
+machine's load) does not trip on that tick, since the commands that came meanwhile wait to be
+read; the next tick does if none came (counted as ``own_stalls``).
 """
 
 from __future__ import annotations
@@ -108,6 +112,9 @@ class SequencerCounters:
     stale_commands: int = 0
     """Lockstep: commands tagged with the stamp of an earlier state (dropped)."""
     watchdog_trips: int = 0
+    own_stalls: int = 0
+    """Lockstep ticks after the bridge itself was silent longer than the timeout: the
+    watchdog waited one more tick for a command that may have waited to be read."""
     runs: int = 0
 
 
@@ -141,6 +148,7 @@ class LockstepSequencer:
         self._t_waiting_since = 0.0
         self._pace_origin: tuple[float, float] = (0.0, 0.0)
         self._held: JointSample | None = None
+        self._t_tick = -float("inf")
 
     @property
     def tripped(self) -> bool:
@@ -169,7 +177,7 @@ class LockstepSequencer:
         self.paused = False
         self._held = None
         self._pace_origin = (now_s, self.sample.t if self.sample is not None else 0.0)
-        self._t_offered = self._t_waiting_since = now_s
+        self._t_offered = self._t_waiting_since = self._t_tick = now_s
 
     def new_reference(self, now_s: float) -> JointSample | None:
         """The planner sent a table the run does not follow: a new run from the current
@@ -205,11 +213,16 @@ class LockstepSequencer:
         """Periodic check: (state to publish or None, whether it is a resend)."""
         if self.sample is None or self.paused:
             return None, False
+        stalled = now_s - self._t_tick > self.timeout_s
+        self._t_tick = now_s
         if self._held is not None:
             return self._offer(now_s, self._held), False
         if self.tripped:
             return self._advance(now_s), False
-        if self.commanded and now_s - self._t_waiting_since > self.timeout_s:
+        silent = self.commanded and now_s - self._t_waiting_since > self.timeout_s
+        if silent and stalled:  # the bridge's own silence: read what waited first
+            self.counters.own_stalls += 1
+        elif silent:
             self.counters.watchdog_trips += 1
             self.bridge.safety.counters.watchdog_trips += 1
             self.bridge.trip(

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -114,29 +113,35 @@ def encode(samples: Sequence[ReferenceSample]) -> EncodedTable:
 class ReferenceTable:
     """Decoded table with time lookup (:meth:`at`, :meth:`sample`).
 
-    ``plan_id`` identifies the table by its content (the first 12 hex digits of the SHA-1 of
-    its data): the bridge names it in its run tag and the controller follows that table.
+    ``table`` is the (n, WIDTH) array of rows. ``plan_id`` identifies the table by its
+    content (the first 12 hex digits of the SHA-1 of its data): the bridge names it in its
+    run tag and the controller follows that table.
     """
 
-    def __init__(self, rows: list[tuple[float, ...]]) -> None:
-        self.rows = rows
-        self.plan_id = plan_id(rows)
-        self.table = np.array(rows, dtype=float).reshape(len(rows), WIDTH)
-        self.t0 = rows[0][0]
-        self.period_s = rows[1][0] - rows[0][0] if len(rows) > 1 else math.inf
-        self.duration_s = rows[-1][0] - self.t0
-        self._cache = [sample_of(r) for r in self.table]
+    def __init__(self, table: np.ndarray) -> None:
+        self.table = np.ascontiguousarray(table, dtype=float).reshape(-1, WIDTH)
+        self.plan_id = plan_id(self.table)
+        self.t0 = float(self.table[0, 0])
+        n = len(self.table)
+        self.period_s = float(self.table[1, 0] - self.t0) if n > 1 else math.inf
+        self.duration_s = float(self.table[-1, 0] - self.t0)
+        self._cache: list[ReferenceSample | None] = [None] * n
         self._row = np.empty(WIDTH)
 
     def __len__(self) -> int:
-        return len(self.rows)
+        return len(self.table)
 
     def at(self, t: float) -> tuple[np.ndarray, ReferenceSample]:
         """The reference at time ``t`` [s] on the table's time base (see module docstring),
         as a reference row and as a sample: the row is one buffer, overwritten by the next
         lookup; the sample is a shared object for on-grid times (treat both as read-only)."""
         k = lookup(self.table, t, self._row)
-        return self._row, self._cache[k] if k >= 0 else sample_of(self._row)
+        if k < 0:
+            return self._row, sample_of(self._row)
+        sample = self._cache[k]
+        if sample is None:
+            sample = self._cache[k] = sample_of(self._row)
+        return self._row, sample
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at time ``t`` [s] as a sample (see :meth:`at`)."""
@@ -150,13 +155,14 @@ def hold_table(arm: TwoLinkParams, q: tuple[float, float]) -> ReferenceTable:
     x, y = forward_kinematics(arm, q[0], q[1])
     row = ReferenceSample(0.0, x, y, 0.0, 0.0, 0.0, 0.0, q[0], q[1], 0.0, 0.0, 0.0, 0.0,
                           kind=LINE, cx=0.0, cy=0.0)
-    return ReferenceTable([tuple(float(v) for v in as_row(row))])
+    return ReferenceTable(as_row(row))
 
 
-def plan_id(rows: Sequence[Sequence[float]]) -> str:
-    """The content identity of a table: 12 hex digits of the SHA-1 of its float64 data."""
-    return hashlib.sha1(struct.pack(f"<{len(rows) * len(FIELDS)}d",
-                                    *(v for r in rows for v in r))).hexdigest()[:12]
+def plan_id(table: np.ndarray) -> str:
+    """The content identity of a table: 12 hex digits of the SHA-1 of its float64 data
+    (little-endian, row-major)."""
+    data = np.ascontiguousarray(table, dtype="<f8")
+    return hashlib.sha1(data.tobytes()).hexdigest()[:12]
 
 
 def decode(
@@ -183,21 +189,27 @@ def decode(
                                   f"{len(FIELDS)} fields)")
     if len(data) != n * m:
         raise ReferenceTableError(f"data has {len(data)} values, layout says {n * m}")
-    values = [float(v) for v in data]
-    if not all(math.isfinite(v) and abs(v) <= MAX_VALUE for v in values):
+    try:
+        table = np.asarray(data, dtype=float).reshape(n, m)
+    except (TypeError, ValueError):
+        raise ReferenceTableError("data must be numbers") from None
+    if not (np.isfinite(table).all() and (np.abs(table) <= MAX_VALUE).all()):
         raise ReferenceTableError(f"table contains NaN, infinite or values beyond "
                                   f"{MAX_VALUE:g}")
-    rows = [tuple(values[i * m:(i + 1) * m]) for i in range(n)]
-    for i, r in enumerate(rows):
-        if r[KIND] not in (LINE, ARC) or r[TURN] not in (-1.0, 1.0) or r[RADIUS] < 0.0:
-            raise ReferenceTableError(f"row {i}: kind must be 0 or 1, turn +1 or -1 and "
-                                      "radius >= 0")
+    bad = ~(np.isin(table[:, KIND], (LINE, ARC)) & np.isin(table[:, TURN], (-1.0, 1.0))
+            & (table[:, RADIUS] >= 0.0))
+    if bad.any():
+        raise ReferenceTableError(f"row {int(np.argmax(bad))}: kind must be 0 or 1, turn +1 "
+                                  "or -1 and radius >= 0")
     if n > 1:
-        period = rows[1][0] - rows[0][0]
+        t = table[:, 0]
+        period = float(t[1] - t[0])
         if not MIN_PERIOD_S <= period <= MAX_PERIOD_S:
             raise ReferenceTableError(f"sample period {period:g} s outside "
                                       f"[{MIN_PERIOD_S:g}, {MAX_PERIOD_S:g}] s")
-        for i in range(1, n):
-            if abs(rows[i][0] - rows[0][0] - i * period) > GRID_TOL * period * max(1, i):
-                raise ReferenceTableError(f"sample {i} is off the uniform time grid")
-    return ReferenceTable(rows)
+        i = np.arange(n)
+        off = np.abs(t - t[0] - i * period) > GRID_TOL * period * np.maximum(1, i)
+        if off.any():
+            raise ReferenceTableError(f"sample {int(np.argmax(off))} is off the uniform "
+                                      "time grid")
+    return ReferenceTable(table)
