@@ -17,6 +17,8 @@
       joint_names: [joint1, joint2]
     loop:
       rate_hz: 1000.0         # the rig loop (SYNC period); the paper sampled at 10 kHz
+      executor: events        # free run over DDS: single_threaded answered half the states
+                              # at 1 kHz on a 2-vCPU PC (docs/results.md, "Loop delay")
 
 planner_node:
   ros__parameters:
