@@ -396,21 +396,30 @@ def test_lockstep_repeat_restarts_the_arm_as_a_new_run(table) -> None:
     assert seq.sample.t == 0.0 and seq.sample.position_rad == start.position_rad
 
 
+def _free_run() -> tuple:
+    """The 1 kHz file's simulated rig in free run on a fake clock: (bridge config, the clock
+    as a one-element list [s], the bridge, its free-run sequencer)."""
+    from dataclasses import replace
+
+    cfg = replace(load_bridge_file(SIM_1KHZ), mode="free_run")
+    now = [0.0]
+    backend = make_backend(cfg, clock=lambda: now[0])
+    backend.open()
+    bridge = Bridge(backend, SafetyLayer(cfg.safety, cfg.arm))
+    return cfg, now, bridge, FreeRunSequencer(bridge, Runs(),
+                                              clock_ns=lambda: round(now[0] * 1e9))
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_the_free_run_watchdog_trips_within_the_timeout_plus_the_longest_tick_gap(seed
                                                                                  ) -> None:
     """Free run on a clock whose ticks come late (0.5 to 4 periods apart): the trip comes
     after the timeout, and within it plus the longest gap between ticks (the figure the
     bridge reports as max_tick_gap_s); the tick that finds it applies zero torque."""
-    from dataclasses import replace
 
     rng = np.random.default_rng(seed)
-    cfg = replace(load_bridge_file(SIM_1KHZ), mode="free_run")
-    now = [0.0]
-    backend = make_backend(cfg, clock=lambda: now[0])
-    backend.open()
-    bridge = Bridge(backend, SafetyLayer(cfg.safety, cfg.arm))
-    seq = FreeRunSequencer(bridge, Runs(), clock_ns=lambda: round(now[0] * 1e9))
+    cfg, now, bridge, seq = _free_run()
+    backend = bridge.backend
     seq.start(0.0)
     timeout, period = cfg.safety.command_timeout_s, cfg.period_s
     t_last_command, max_gap, t_trip = 0.0, 0.0, None
@@ -437,15 +446,9 @@ def test_a_free_run_bridge_without_its_reference_yet_has_the_arm_held_where_it_s
     position the run started from, as a ros2_control controller holds on activation. Before,
     it sent nothing and the arm fell under gravity at zero torque; when the table came, the
     new run started from the fallen arm and tripped the following-error bound."""
-    from dataclasses import replace
 
     _, decoded = table
-    cfg = replace(load_bridge_file(SIM_1KHZ), mode="free_run")
-    now = [0.0]
-    backend = make_backend(cfg, clock=lambda: now[0])
-    backend.open()
-    bridge = Bridge(backend, SafetyLayer(cfg.safety, cfg.arm))
-    seq = FreeRunSequencer(bridge, Runs(), clock_ns=lambda: round(now[0] * 1e9))
+    cfg, now, bridge, seq = _free_run()
     core = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
     core.set_reference(decoded)  # the controller has the plan, the bridge not yet
     start = seq.start(0.0).position_rad
@@ -475,15 +478,9 @@ def test_a_stall_of_the_bridge_itself_is_not_the_controllers_silence() -> None:
     tick after the stall comes before the waiting command is read. That tick must not trip
     (before, it did: "watchdog: no command for 0.34 s"); the next one does if the controller
     really is silent."""
-    from dataclasses import replace
 
     def free_run(command_after_stall: bool) -> tuple[Bridge, FreeRunSequencer]:
-        cfg = replace(load_bridge_file(SIM_1KHZ), mode="free_run")
-        now = [0.0]
-        backend = make_backend(cfg, clock=lambda: now[0])
-        backend.open()
-        bridge = Bridge(backend, SafetyLayer(cfg.safety, cfg.arm))
-        seq = FreeRunSequencer(bridge, Runs(), clock_ns=lambda: round(now[0] * 1e9))
+        cfg, now, bridge, seq = _free_run()
         seq.start(0.0)
         for k in range(1, 100):
             now[0] = k * cfg.period_s
