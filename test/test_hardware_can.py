@@ -83,6 +83,12 @@ class Rig:
         self.bridge.stop()
         self.sim.stop()
 
+    def __enter__(self) -> Rig:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
 
 @pytest.fixture
 def rig(request):
@@ -141,8 +147,7 @@ def loop(rig, n, target=(-0.9, 0.45), command=None):
 def test_pd_holds_set_point_and_states_are_quantised(split, variant):
     """On each strict variant of drive: writable or read-only scaling objects, or none of
     the optional ones (the config's values are then used)."""
-    r = Rig(can_config(split_buses=split), variant=NAMED_VARIANTS[variant])
-    try:
+    with Rig(can_config(split_buses=split), variant=NAMED_VARIANTS[variant]) as r:
         r.bridge.start(0.0)
         assert [d.state for d in r.sim.drives] == ["OPERATION ENABLED"] * 2
         assert all(d.mode == 10 for d in r.sim.drives)  # cyclic synchronous torque
@@ -155,8 +160,6 @@ def test_pd_holds_set_point_and_states_are_quantised(split, variant):
         assert r.backend.counters.missed_feedback == 0
         assert r.backend.counters.frames_received >= 2 * 2 * 1200
         assert len(r.buses) == (2 if split else 1)
-    finally:
-        r.close()
 
 
 def test_emergency_latches_fault_and_zero_torque(rig):
@@ -275,16 +278,13 @@ ACTIONS = [("quick_stop", 3, "QUICK STOP ACTIVE"), ("disable_voltage", 2, "SWITC
 
 @pytest.mark.parametrize(("action", "code", "state"), ACTIONS)
 def test_configure_writes_the_loss_of_master_objects(action, code, state):
-    r = Rig(can_config(split_buses=True, can={"master_node_id": 100, "comm_loss_action": action,
-                                              "heartbeat_timeout_s": 0.25}))
-    try:
+    with Rig(can_config(split_buses=True, can={"master_node_id": 100, "comm_loss_action": action,
+                                               "heartbeat_timeout_s": 0.25})) as r:
         r.bridge.start(0.0)
         for d in r.sim.drives:
             assert d.node.sdo[0x1016][1].raw == (100 << 16) | 250
             assert d.node.sdo[0x6007].raw == code
             assert (d.heartbeat_producer, d.heartbeat_timeout_s) == (100, 0.25)
-    finally:
-        r.close()
 
 
 def test_a_drive_refusing_the_loss_of_master_set_up_stops_the_start():
@@ -312,8 +312,7 @@ def test_drives_remove_torque_when_the_cycle_stops(action, code, state):
     heartbeat_every_cycles SYNCs and no others. When the cycle stops, each drive takes its
     0x6007 action within the consumer time on its own clock (to the 1 ms the test steps past
     it; on a real clock plus POLL_S), with zero torque; on resuming, the backend reports it."""
-    r = Rig(can_config(can={"comm_loss_action": action}))
-    try:
+    with Rig(can_config(can={"comm_loss_action": action})) as r:
         r.bridge.start(0.0)
         every = heartbeat_every_cycles(r.cfg)
         assert every == 20  # 0.2 s / 10 at 1 kHz
@@ -349,8 +348,6 @@ def test_drives_remove_torque_when_the_cycle_stops(action, code, state):
         assert r.backend.counters.drive_dropouts >= 1
         assert not r.backend.enabled
         assert [d.applied_permille[-1] for d in r.sim.drives] == [0, 0]
-    finally:
-        r.close()
 
 
 def test_heartbeat_monitor_on_the_default_clock():
@@ -359,8 +356,7 @@ def test_heartbeat_monitor_on_the_default_clock():
     late (no timing asserts on a loaded machine); 2 s, so a stalled test thread does not trip
     the drives before the cycle stops."""
     cfg = can_config(can={"heartbeat_timeout_s": 2.0})
-    r = Rig(cfg, clock=time.monotonic)
-    try:
+    with Rig(cfg, clock=time.monotonic) as r:
         r.bridge.start(0.0)
         loop(r, 20, command=(2.0, 1.0))
         stopped = time.monotonic()
@@ -368,8 +364,6 @@ def test_heartbeat_monitor_on_the_default_clock():
         assert [d.state for d in r.sim.drives] == ["QUICK STOP ACTIVE"] * 2
         assert all(d.comm_loss_at > stopped for d in r.sim.drives)
         assert r.sim.rig.command_nm == (0.0, 0.0)
-    finally:
-        r.close()
 
 
 def test_tpdo_cob_ids_keep_bit_30_as_the_drive_reports_it(rig):
@@ -402,48 +396,36 @@ def test_sdo_errors_name_the_node_the_object_and_the_abort_text():
 
 def test_without_configure_pdos_an_asynchronous_torque_rpdo_is_refused():
     """Type 255 would apply the torque on arrival, not at the next SYNC."""
-    r = Rig(can_config(can={"configure_pdos": False}),
-            variant=DriveVariant(rpdo_transmission_type=255))
-    try:
+    with Rig(can_config(can={"configure_pdos": False}),
+             variant=DriveVariant(rpdo_transmission_type=255)) as r:
         with pytest.raises(BackendError, match=r"node 1 \(joint 1\) 0x1400:02 \(RPDO 1 "
                            r"communication: Transmission type\) is 255: .*next SYNC"):
             r.bridge.start(0.0)
         assert not any(d.enabled for d in r.sim.drives)
-    finally:
-        r.close()
 
 
 def test_configure_pdos_gives_the_torque_rpdo_a_synchronous_type():
-    r = Rig(can_config(), variant=DriveVariant(rpdo_transmission_type=255))
-    try:
+    with Rig(can_config(), variant=DriveVariant(rpdo_transmission_type=255)) as r:
         r.bridge.start(0.0)
         assert [d.value(0x1400, 2) for d in r.sim.drives] == [1, 1]
-    finally:
-        r.close()
 
 
 def test_without_configure_pdos_feedback_must_come_on_every_sync():
-    r = Rig(can_config(can={"configure_pdos": False}))
-    r.sim.drives[1].node.sdo[0x1801][2].raw = 5  # TPDO 2 (velocity) on every 5th SYNC
-    try:
+    with Rig(can_config(can={"configure_pdos": False})) as r:
+        r.sim.drives[1].node.sdo[0x1801][2].raw = 5  # TPDO 2 (velocity) on every 5th SYNC
         with pytest.raises(BackendError, match=r"node 2 \(joint 2\) 0x1801:02 .* is 5: .*0x606C"
                            r".*every SYNC \(transmission type 1\)"):
             r.bridge.start(0.0)
-    finally:
-        r.close()
 
 
 def test_the_sync_period_is_written_to_0x1006_and_the_drives_integrate_it():
     """At 500 Hz the drives (1000 us by default) must be told 2000 us; the arm then moves
     over the host's time, not half of it."""
-    r = Rig(can_config(rate_hz=500.0))
-    try:
+    with Rig(can_config(rate_hz=500.0)) as r:
         r.bridge.start(0.0)
         assert [d.value(cia402.COMM_CYCLE_PERIOD) for d in r.sim.drives] == [2000, 2000]
         s = loop(r, 50, command=(0.0, 0.0))
         assert r.sim.rig.t == pytest.approx(s.t, rel=1e-12)
-    finally:
-        r.close()
 
 
 def test_a_rate_without_a_whole_microsecond_period_is_refused():
@@ -451,27 +433,21 @@ def test_a_rate_without_a_whole_microsecond_period_is_refused():
     the loader refuses it naming loop.rate_hz, and the backend a hand-built config."""
     with pytest.raises(ConfigError, match=r"loop\.rate_hz: loop\.rate_hz 3000 .*333\.333 us"):
         can_config(rate_hz=3000.0)
-    r = Rig(dataclasses.replace(can_config(), rate_hz=3000.0))
-    try:
+    with Rig(dataclasses.replace(can_config(), rate_hz=3000.0)) as r:
         with pytest.raises(BackendError, match=r"loop\.rate_hz 3000 .*333\.333 us.*0x1006"):
             r.bridge.start(0.0)
-    finally:
-        r.close()
 
 
 def test_a_failed_enable_leaves_every_drive_disabled():
     """Joint 2's drive cannot switch on (its STO input is open); joint 1's reached
     OPERATION ENABLED meanwhile and must be switched off again."""
-    r = Rig(can_config(can={"enable_max_cycles": 20}))
-    r.sim.drives[1].sto_active = True
-    try:
+    with Rig(can_config(can={"enable_max_cycles": 20})) as r:
+        r.sim.drives[1].sto_active = True
         with pytest.raises(BackendError, match=r"did not reach OPERATION ENABLED.*'OPERATION "
                            r"ENABLED', 'READY TO SWITCH ON'"):
             r.bridge.start(0.0)
         assert all(state in DISABLED for state in drive_states(r.cfg))
         assert r.sim.rig.command_nm == (0.0, 0.0) and not r.sim.rig.enabled
-    finally:
-        r.close()
 
 
 def test_a_failed_open_leaves_every_drive_disabled():
@@ -500,18 +476,15 @@ def test_a_failed_open_leaves_every_drive_disabled():
 def test_enable_in_cst_needs_the_drives_to_follow_the_target_torque():
     """A drive in OPERATION ENABLED whose statusword keeps bit 12 clear ignores the target
     torque: the backend does not count it enabled."""
-    r = Rig(can_config(can={"enable_max_cycles": 20}))
-    drive = r.sim.drives[1]
-    standard = drive.statusword
-    drive.statusword = lambda: standard() & ~cia402.SW_FOLLOWS_TARGET
-    try:
+    with Rig(can_config(can={"enable_max_cycles": 20})) as r:
+        drive = r.sim.drives[1]
+        standard = drive.statusword
+        drive.statusword = lambda: standard() & ~cia402.SW_FOLLOWS_TARGET
         with pytest.raises(BackendError, match=r"node 2 \(joint 2\) is OPERATION ENABLED but "
                            r"does not follow the target torque \(statusword 0x0237"):
             r.bridge.start(0.0)
         assert not r.backend.enabled
         assert all(state in DISABLED for state in drive_states(r.cfg))
-    finally:
-        r.close()
 
 
 SCALING_MISMATCHES = [
@@ -536,24 +509,20 @@ def test_a_drive_whose_scaling_differs_from_the_config_is_refused(variant, index
     both values and the object named, the drive's value is left as it was, and no drive
     is left with torque."""
     variant = dataclasses.replace(variant, read_only_scaling=read_only)
-    r = Rig(can_config(), variant=(NAMED_VARIANTS["standard"], variant))
-    try:
+    with Rig(can_config(), variant=(NAMED_VARIANTS["standard"], variant)) as r:
         with pytest.raises(BackendError, match=r"node 2 \(joint 2\) " + message +
                            r".*backend.can.write_scaling"):
             r.bridge.start(0.0)
         assert r.sim.drives[1].value(index, sub) == value
         assert all(state in DISABLED for state in drive_states(r.cfg))
-    finally:
-        r.close()
 
 
 def test_write_scaling_writes_the_config_units_to_a_writable_drive():
     """Opted in, the config's units are written (and read back) and then hold: 2 N m
     commanded is 2 N m applied."""
-    r = Rig(can_config(can={"write_scaling": True}),
-            variant=DriveVariant(rated_torque_mnm=5000, encoder_resolution=(4096, 1),
-                                 gear_ratio=(3, 1)))
-    try:
+    with Rig(can_config(can={"write_scaling": True}),
+             variant=DriveVariant(rated_torque_mnm=5000, encoder_resolution=(4096, 1),
+                                  gear_ratio=(3, 1))) as r:
         r.bridge.start(0.0)
         for d in r.sim.drives:
             assert d.value(cia402.RATED_TORQUE) == 10000
@@ -564,30 +533,22 @@ def test_write_scaling_writes_the_config_units_to_a_writable_drive():
         assert r.sim.rig.command_nm == pytest.approx((2.0, -1.0))
         s = r.bridge.read()
         assert s.position_rad == pytest.approx(r.sim.rig.x[:2], abs=2 * math.pi / 10000)
-    finally:
-        r.close()
 
 
 def test_write_scaling_on_read_only_objects_checks_them():
-    r = Rig(can_config(can={"write_scaling": True}), variant=NAMED_VARIANTS["read_only_scaling"])
-    try:
+    with Rig(can_config(can={"write_scaling": True}),
+             variant=NAMED_VARIANTS["read_only_scaling"]) as r:
         r.bridge.start(0.0)
         assert r.backend.enabled
-    finally:
-        r.close()
-    r = Rig(can_config(can={"write_scaling": True}),
-            variant=DriveVariant(rated_torque_mnm=5000, read_only_scaling=True))
-    try:
+    with Rig(can_config(can={"write_scaling": True}),
+             variant=DriveVariant(rated_torque_mnm=5000, read_only_scaling=True)) as r:
         with pytest.raises(BackendError, match=r"node 1 \(joint 1\) 0x6076 .* 5000 mN m, "
                            r".*read-only on this drive \(SDO abort 0x06010002"):
             r.bridge.start(0.0)
-    finally:
-        r.close()
 
 
 def test_the_set_up_report_says_what_was_read_and_what_the_drive_lacks():
-    r = Rig(can_config(), variant=NAMED_VARIANTS["no_optional_objects"])
-    try:
+    with Rig(can_config(), variant=NAMED_VARIANTS["no_optional_objects"]) as r:
         r.bridge.start(0.0)
         text = "\n".join(line for rep in r.backend.reports for line in rep.lines())
         assert "node 1 (joint 1): 0x6076 motor rated torque 10000 mN m: matches" in text
@@ -595,8 +556,6 @@ def test_the_set_up_report_says_what_was_read_and_what_the_drive_lacks():
                 "the drive (SDO abort 0x06020000") in text
         assert "backend.drive.encoder_counts_per_rev[1] = 10000 used" in text
         assert "0x6091 gear ratio: not implemented" in text
-    finally:
-        r.close()
 
 
 SMALL, LARGE = 0x00000401, 0x00000750
@@ -610,41 +569,33 @@ def identity_config(**can):
 
 def test_the_identity_check_catches_swapped_node_ids():
     """The drive at node 1 is joint 2's type and vice versa (the node ids are swapped)."""
-    r = Rig(identity_config(), variant=(DriveVariant(identity=(SIM_VENDOR_ID, SMALL, 1, 11)),
-                                         DriveVariant(identity=(SIM_VENDOR_ID, LARGE, 1, 12))))
-    try:
+    swapped = (DriveVariant(identity=(SIM_VENDOR_ID, SMALL, 1, 11)),
+               DriveVariant(identity=(SIM_VENDOR_ID, LARGE, 1, 12)))
+    with Rig(identity_config(), variant=swapped) as r:
         with pytest.raises(BackendError, match=r"node 1 \(joint 1\) 0x1018:02 \(Identity: "
                            r"Product code\) is 0x00000401, backend.can.product_codes\[0\] = "
                            r"0x00000750; node 2 has 0x00000750: the node ids look swapped"):
             r.bridge.start(0.0)
         assert all(state in DISABLED for state in drive_states(r.cfg))
-    finally:
-        r.close()
 
 
 def test_the_identity_check_passes_the_right_drives_and_zero_is_not_checked():
     variant = (DriveVariant(identity=(SIM_VENDOR_ID, LARGE, 0x20001, 11)),
                DriveVariant(identity=(0x12345678, SMALL, 0x20002, 12)))
-    r = Rig(identity_config(vendor_ids=[SIM_VENDOR_ID, 0]), variant=variant)
-    try:
+    with Rig(identity_config(vendor_ids=[SIM_VENDOR_ID, 0]), variant=variant) as r:
         r.bridge.start(0.0)
         lines = [line for rep in r.backend.reports for line in rep.lines()]
         assert ("node 1 (joint 1): 0x1018 identity: vendor 0x00C1A402, product 0x00000750, "
                 "revision 0x00020001, serial 11") in lines
         assert ("node 2 (joint 2): 0x1018 identity: vendor 0x12345678, product 0x00000401, "
                 "revision 0x00020002, serial 12") in lines
-    finally:
-        r.close()
 
 
 def test_an_expected_product_code_needs_a_drive_that_reports_one():
-    r = Rig(identity_config(), variant=NAMED_VARIANTS["no_optional_objects"])
-    try:
+    with Rig(identity_config(), variant=NAMED_VARIANTS["no_optional_objects"]) as r:
         with pytest.raises(BackendError, match=r"node 1 \(joint 1\) 0x1018:02 .*not "
                            r"implemented .*0x06090011.*cannot check backend.can.product_codes"):
             r.bridge.start(0.0)
-    finally:
-        r.close()
 
 
 BUS_OFF = can.Message(is_error_frame=True, arbitration_id=0x040, is_extended_id=False)
