@@ -38,7 +38,7 @@ from contour_control.campaign.batch import ReferenceGrid, simulate_runs
 from contour_control.ccc_design import GainDesign, design_gains, joint_loop
 from contour_control.control.factory import JOINT_CONTROLLERS, ControllerConfig
 from contour_control.jit import process_pool
-from contour_control.model.two_link import ModelError, TwoLinkParams, inertia
+from contour_control.model.two_link import ModelError, inertia
 from contour_control.params import Config, load_config
 from contour_control.planning.config import PathConfig, PlannerSection, PlannerSettings
 from contour_control.runs import trajectory_for
@@ -250,16 +250,10 @@ def joint_bandwidth_rad_s(config: Config, law: str, profile: str) -> tuple[float
     plant's and m' the controller model's inertia [rad/s]. PID's integral is left out."""
     lam, dd, kk = joint_loop(config.controller, law)
     start = trajectory_for(config, profile).sample(0.0)
-    plant = _diagonal_inertia(config.arm.params, start.q2)
-    model = _diagonal_inertia(config.control_model, start.q2)
+    plant = inertia(config.arm.params, start.q2)[::2]  # (M11, M22) [kg m^2], eq (43)
+    model = inertia(config.control_model, start.q2)[::2]
     return tuple(float(np.abs(np.roots([plant[i], model[i] * lam[i] + dd[i], kk[i]])).min())
                  for i in range(2))
-
-
-def _diagonal_inertia(arm: TwoLinkParams, q2_rad: float) -> tuple[float, float]:
-    """(M11, M22) of ``arm`` at elbow angle ``q2_rad`` [kg m^2] (eq 43)."""
-    m11, _, m22 = inertia(arm, q2_rad)
-    return m11, m22
 
 
 # ----------------------------------------------------------------------------- the map

@@ -50,10 +50,10 @@ def pid_law(
     e2 = q2 - r[Q2]
     de1 = w1 - r[DQ1]
     de2 = w2 - r[DQ2]
-    tau1 = -(g[o + KP] * e1 + g[o + KI] * z1 + g[o + KD] * de1)
-    tau2 = -(g[o + KP + 1] * e2 + g[o + KI + 1] * z2 + g[o + KD + 1] * de2)
     kp1 = g[o + KP]
     kp2 = g[o + KP + 1]
+    tau1 = -(kp1 * e1 + g[o + KI] * z1 + g[o + KD] * de1)
+    tau2 = -(kp2 * e2 + g[o + KI + 1] * z2 + g[o + KD + 1] * de2)
     if kp1 > 0.0:
         e1 -= b1 / kp1
     if kp2 > 0.0:
