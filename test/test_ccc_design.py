@@ -150,8 +150,9 @@ def test_the_recommended_gains_keep_the_margin_and_the_file_carries_them() -> No
     config = load_config(SIM_1KHZ)
     design = design_gains(config, path="parabolic")
     assert design.law == "antsmc" and design.joint_stable
-    assert design.omega == pytest.approx(design.omega_bound / math.sqrt(GAIN_MARGIN), rel=0.3)
-    assert design.omega < design.omega_bound
+    # Kp ~ omega^2, Kd ~ omega: twice the gains is between sqrt(2) and 2 times the bandwidth
+    assert design.omega_bound / GAIN_MARGIN <= design.omega * (1 + 1e-6)
+    assert design.omega < design.omega_bound / math.sqrt(GAIN_MARGIN)
     ccc = config.controller.ccc
     for name in ("kp", "kd", "force_limit_n", "reference_gain", "correction_limit_m"):
         assert getattr(ccc, name) == pytest.approx(getattr(design, name), rel=5e-3), name
