@@ -1,7 +1,7 @@
 """What the controller and the bridge add to a bare rclpy ping-pong over DDS, in one run.
 
-    scripts/setup-env.sh && .venv/bin/python benchmarks/bench_dds.py [--seconds 5]
-        [--config config/simulation_1khz.yaml] [--repeats 2]
+    scripts/setup-env.sh && .venv/bin/python benchmarks/bench_dds.py [--seconds 3]
+        [--config config/simulation_1khz.yaml] [--repeats 5]
 
 Run by hand (no test asserts a latency). Discovery stays on localhost; without
 ROS_DOMAIN_ID a free domain is picked (scripts/pick_ros_domain.py).
@@ -24,7 +24,11 @@ Figures, from the probe's receive times: **state -> command** (the command's rec
 minus that of the state it answers, matched by the stamp tag: one DDS hop each way as the
 probe sees them, plus the answering side's work) and **round trip** (from one state to the
 next: both hops plus both sides' work), p50 and p99; and the chain's excess over bare at
-each. The issue's target is at most 20 % at p50 and p99.
+each. The issue's target is at most 20 % at p50 and p99. Each figure is the median over
+the rounds of that round's percentile (one round the VM stalls does not decide it), and
+beside it the **CPU per loop** of each process (its user + system time over the window,
+from /proc, divided by the round trips): what a process costs, which the machine's
+scheduling noise moves far less than latency.
 """
 
 from __future__ import annotations
@@ -109,13 +113,31 @@ except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
 
 @dataclass
 class Figures:
-    name: str
+    """One round of one setup: the probe's intervals [s] and each process's CPU [s]."""
+
     answer_s: list[float]
     round_trip_s: list[float]
+    window_s: float
+    cpu_s: dict[str, float]
 
     def pct(self, which: str, p: float) -> float:
         values = sorted(getattr(self, which))
         return values[min(len(values) - 1, int(p / 100.0 * len(values)))]
+
+    @property
+    def loops_per_s(self) -> float:
+        return len(self.round_trip_s) / self.window_s
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time of process ``pid`` so far [s] (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _name(process: subprocess.Popen) -> str:
+    args = [str(a) for a in process.args]
+    return args[3] if args[1] == "-c" else Path(args[0]).name.removesuffix("_node")
 
 
 def _processes(setup: str, executor: str, config: Path) -> list[subprocess.Popen]:
@@ -171,9 +193,12 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
             executor.spin_once(timeout_sec=0.01)
         states.clear()
         commands.clear()
-        t_end = time.monotonic() + seconds
-        while time.monotonic() < t_end:
+        cpu0 = {_name(p): _cpu_s(p.pid) for p in procs}
+        t0 = time.monotonic()
+        while time.monotonic() < t0 + seconds:
             executor.spin_once(timeout_sec=0.01)
+        cpu = {_name(p): _cpu_s(p.pid) - cpu0[_name(p)] for p in procs}
+        window = time.monotonic() - t0
     finally:
         for p in procs:
             p.send_signal(signal.SIGINT)
@@ -190,13 +215,13 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
     answer = [t - seen[tag] for t, tag in commands if tag in seen]
     # from each state to the next step's (both loops step 1 ms of stamp per round trip)
     round_trip = [seen[ns + STEP_NS] - t for ns, t in seen.items() if ns + STEP_NS in seen]
-    return Figures(f"{setup} {executor}", answer, round_trip)
+    return Figures(answer, round_trip, window, cpu)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=5.0)
-    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--config", type=Path, default=REPO / "config" / "simulation_1khz.yaml")
     args = parser.parse_args()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -212,24 +237,29 @@ def main() -> int:
         for setup, kind in setups:
             runs[setup, kind].append(measure(setup, kind, args.config, args.seconds))
     us = 1e6
-    print(f"{'':22s} {'loops/s':>8s} | state -> command p50 p99 [us] | round trip p50 p99 [us]")
-    merged = {}
-    for key, figures in runs.items():
-        f = Figures(" ".join(key), [x for g in figures for x in g.answer_s],
-                    [x for g in figures for x in g.round_trip_s])
-        merged[key] = f
-        rate = len(f.round_trip_s) / (args.seconds * args.repeats)
-        print(f"{f.name:22s} {rate:8.0f} | {f.pct('answer_s', 50) * us:13.0f} "
-              f"{f.pct('answer_s', 99) * us:5.0f}        | {f.pct('round_trip_s', 50) * us:10.0f}"
-              f" {f.pct('round_trip_s', 99) * us:5.0f}")
+
+    def median(key: tuple[str, str], which: str, p: float) -> float:
+        return statistics.median(f.pct(which, p) for f in runs[key]) * us
+
+    print(f"medians over {args.repeats} rounds")
+    print(f"{'':22s} {'loops/s':>8s} | state -> command p50 p99 [us] | round trip p50 p99 [us]"
+          " | CPU per loop [us]")
+    for key, rounds in runs.items():
+        rate = statistics.median(f.loops_per_s for f in rounds)
+        cpu = {name: statistics.median(f.cpu_s[name] / max(len(f.round_trip_s), 1) * us
+                                       for f in rounds) for name in rounds[0].cpu_s}
+        print(f"{' '.join(key):22s} {rate:8.0f} | {median(key, 'answer_s', 50):13.0f} "
+              f"{median(key, 'answer_s', 99):5.0f}        | "
+              f"{median(key, 'round_trip_s', 50):10.0f} {median(key, 'round_trip_s', 99):5.0f}"
+              f" | {', '.join(f'{n} {c:.0f}' for n, c in cpu.items())}")
     for kind in EXECUTORS:
-        bare, chain = merged["bare", kind], merged["chain", kind]
         for which, name in (("answer_s", "state -> command"), ("round_trip_s", "round trip")):
-            excess = [100.0 * (chain.pct(which, p) / bare.pct(which, p) - 1.0) for p in (50, 99)]
+            excess = [100.0 * (median(("chain", kind), which, p)
+                               / median(("bare", kind), which, p) - 1.0) for p in (50, 99)]
             print(f"{kind}: chain over bare, {name}: p50 {excess[0]:+.0f} %, "
                   f"p99 {excess[1]:+.0f} %")
-    spread = [statistics.median(g.answer_s) * us for g in runs["bare", EXECUTORS[0]]]
-    print(f"bare {EXECUTORS[0]} state -> command p50 per round [us]: "
+    spread = [f.pct("round_trip_s", 50) * us for f in runs["bare", EXECUTORS[-1]]]
+    print(f"bare {EXECUTORS[-1]} round trip p50 per round [us]: "
           f"{', '.join(f'{s:.0f}' for s in spread)} (the machine's own noise)")
     return 0
 

@@ -75,6 +75,7 @@ class BridgeNode(LifecycleNode):
         self._clock_msg = Clock()
         self._tag: RunTag | None = None
         self._timer = None
+        self._tick_period_s = 0.0
         self._active = False
         self._fault_logged: str | None = None
         self.invalid_samples = 0
@@ -142,7 +143,7 @@ class BridgeNode(LifecycleNode):
         self.max_tick_gap_s = self.max_publish_s = 0.0
         self._last_tick = self._now()
         self._publish(sample)
-        self._timer = self.create_timer(cfg.period_s, self._on_tick)
+        self._start_ticks(self.sequencer.tick_period_s(cfg.period_s))
         self.get_logger().info(f"activated: actuators enabled at zero torque, "
                                f"{self._run_text()}")
         return result
@@ -226,6 +227,7 @@ class BridgeNode(LifecycleNode):
         self._report_run_end(was_paused, run)
         if sample is not None:
             self._publish(sample)
+        self._retime()
 
     def _check_sources(self) -> None:
         """Trip when a second node publishes on the command topic: two controllers (or a
@@ -238,6 +240,7 @@ class BridgeNode(LifecycleNode):
             self.bridge.trip(f"{len(infos)} command sources on {COMMAND_TOPIC}: "
                              f"{', '.join(names)}")
             self._report_fault()
+            self._retime()
 
     # ---------------------------------------------------------------- cycle
     def _on_tick(self) -> None:
@@ -255,6 +258,22 @@ class BridgeNode(LifecycleNode):
         if sample is not None:
             self._publish(sample)
         self._report_fault()
+        self._retime()
+
+    def _retime(self) -> None:
+        """Keep the cycle timer at the period the sequencer needs now (lockstep: the loop
+        period once tripped, a slower watch of the silence before)."""
+        if self._timer is None or self.sequencer is None or self.config is None:
+            return
+        period_s = self.sequencer.tick_period_s(self.config.period_s)
+        if period_s != self._tick_period_s:
+            self._start_ticks(period_s)
+
+    def _start_ticks(self, period_s: float) -> None:
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        self._timer = self.create_timer(period_s, self._on_tick)
+        self._tick_period_s = period_s
 
     def _report_fault(self) -> None:
         """Log a newly latched fault once, at ERROR, with its figure."""

@@ -330,6 +330,29 @@ def test_lockstep_sequencer_steps_per_command_resends_and_trips() -> None:
     assert seq.on_command(0.07, (1.0, 1.0)) is None
 
 
+def test_lockstep_ticks_at_the_loop_rate_only_while_pacing_or_tripped() -> None:
+    """Unpaced, a lockstep bridge's ticks only watch the silence: 1/20 of the timeout apart
+    (a tick every period cost the bridge 12-34 % of a vCPU), so the trip comes within 1.05
+    timeouts; paced, a held state is released by a tick, and tripped, the plant advances on
+    the wall clock: one tick per period."""
+    period = 0.001
+    unpaced = LockstepSequencer(_bridge(), timeout_s=1.0, runs=Runs())
+    unpaced.start(0.0)
+    assert unpaced.tick_period_s(period) == pytest.approx(0.05)
+    unpaced.on_command(0.001, (0.0, 0.0))
+    ticks = [0.05 * k for k in range(1, 22)]
+    for now in ticks:  # silent from 0.001 s, watched every 0.05 s
+        unpaced.on_tick(now)
+        if unpaced.tripped:
+            break
+    assert unpaced.tripped and 1.0 < now - 0.001 <= 1.05
+    assert unpaced.tick_period_s(period) == period
+    assert LockstepSequencer(_bridge(), timeout_s=0.01, runs=Runs()).tick_period_s(
+        period) == period  # a short timeout: ticks no faster than the loop
+    paced = LockstepSequencer(_bridge(), timeout_s=1.0, runs=Runs(), real_time_factor=1.0)
+    assert paced.tick_period_s(period) == period
+
+
 def _lockstep_with_reference(table, limits: bool = True, **kw) -> LockstepSequencer:
     """A lockstep sequencer on the 1 kHz file's rig, following ``table``; without
     ``limits`` the safety layer lets the arm go anywhere (for tests of the sequencing)."""

@@ -74,7 +74,12 @@ def test_a_plant_pushed_off_the_path_trips_within_one_cycle_over_dds(
         rclpy_context: Any, ros_executor: Any, ros_helpers: Any) -> None:
     _, bridge, states = _split_nodes(ros_executor, rclpy_context, ros_helpers,
                                      PUSHED)
+    period_ns = round(bridge.config.period_s * 1e9)
+    # unpaced lockstep: the cycle timer only watches the silence, 1/20 of the timeout apart
+    assert bridge._timer.timer_period_ns == round(
+        0.05 * bridge.config.sim.lockstep_timeout_s * 1e9) > period_ns
     assert ros_helpers.spin_until(ros_executor, lambda: bridge.bridge.fault is not None, 60.0)
+    assert bridge._timer.timer_period_ns == period_ns  # tripped: the plant on the wall clock
     m = FAULT.fullmatch(bridge.bridge.fault)
     assert m, bridge.bridge.fault
     figure = float(m.group(2) or m.group(3))

@@ -25,7 +25,9 @@ tagged with another stamp is a late answer to a state offered before (a resend) 
 counted and dropped. If no command comes within ``resend_s`` (half the timeout, wall time)
 the same state is offered again. If none comes within the lockstep timeout the watchdog
 trips: zero torque, the backend is disabled, and from then on the plant advances once per
-period on the wall clock so states keep flowing. ``real_time_factor`` > 0 publishes state
+period on the wall clock so states keep flowing. The silence is watched by a timer ticking
+every 1/20 of the timeout (:meth:`LockstepSequencer.tick_period_s`), at the loop rate only
+while states are paced or after a trip. ``real_time_factor`` > 0 publishes state
 k + 1 no earlier than its simulated time allows (sim time at most that many times wall
 time); ``at_end`` says what happens ``hold_s`` after the reference is over: run on, pause
 (nothing more is published: no CPU), or repeat (the arm back to its initial state, a new
@@ -59,6 +61,13 @@ RESEND_FRACTION = 0.5
 """Resend a lockstep state after this fraction of the command timeout. Correctness does not
 depend on it (tagged answers are matched to their step); it only sets how soon a lost
 sample is replaced."""
+
+WATCH_FRACTION = 0.05
+"""Unpaced and untripped, a lockstep bridge's cycle timer only watches for silence (resend
+after half the timeout, trip after it): it ticks every this fraction of the timeout, not
+every period. A tick costs the bridge's process the executor's overhead (about 120 us of CPU
+with the EventsExecutor, 340 us with the SingleThreadedExecutor on the 2-vCPU VM of
+docs/performance.md): at the loop rate that was 12-34 % of a vCPU taken from the loop."""
 
 def time_ns(t_s: float) -> int:
     """A sample time [s] as the integer nanoseconds of its published stamp."""
@@ -235,6 +244,16 @@ class LockstepSequencer:
             return self.sample, True
         return None, False
 
+    def tick_period_s(self, period_s: float) -> float:
+        """The period [s] the cycle timer needs now, for a loop of period ``period_s``: the
+        loop period while states are paced (``real_time_factor`` > 0: a held state is
+        released by a tick) or, tripped, the plant advances on the wall clock; otherwise
+        :data:`WATCH_FRACTION` of the timeout (at least ``period_s``), so the watchdog trips
+        within 1.05 timeouts of silence."""
+        if self.real_time_factor > 0.0 or self.tripped:
+            return period_s
+        return max(period_s, WATCH_FRACTION * self.timeout_s)
+
     def _due_s(self, sample: JointSample) -> float:
         wall0, sim0 = self._pace_origin
         return wall0 + (sample.t - sim0) / self.real_time_factor
@@ -287,6 +306,10 @@ class FreeRunSequencer:
     @property
     def tripped(self) -> bool:
         return self.bridge.fault is not None
+
+    def tick_period_s(self, period_s: float) -> float:
+        """The cycle timer's period [s]: every tick is a backend cycle."""
+        return period_s
 
     def start(self, now_s: float) -> JointSample:
         self.bridge.backend.enable()
