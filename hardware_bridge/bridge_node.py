@@ -90,7 +90,8 @@ class BridgeNode(LifecycleNode):
         self.configure_error = ""
         self.state_pub = None
         self.clock_pub = None
-        self.diag_pub = self.create_publisher(rc.DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = rc.watched_publisher(self, rc.DiagnosticArray, "/diagnostics",
+                                            rc.DIAGNOSTICS_DEPTH)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
                                  rc.CONTROL_QOS)
         self.create_subscription(Float64MultiArray, REFERENCE_TOPIC, self._on_reference,

@@ -244,3 +244,35 @@ def test_bridge_does_not_publish_samples_that_are_not_fresh(
     spin(ros_executor, lambda: False, 0.05)
     assert len(probe.states) == n, "stale samples published as new states"
     assert bridge.bridge.last_applied == (0.0, 0.0) and not bridge.bridge.backend.enabled
+
+
+def test_watched_topics_add_no_waitables_and_a_mismatch_is_still_reported(
+        rclpy_context: Any, ros_executor: Any, ros_helpers: Any) -> None:
+    """/diagnostics and the monitoring topics publish without rclpy's QoS-event handlers
+    (each is a waitable the single-threaded executor polls at every spin); the loop's own
+    topics keep theirs, and a subscriber asking for what a watched topic does not offer
+    still learns it on its side, as ``ros2 topic echo`` and rosbag2 do."""
+    import rclpy
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import Float64MultiArray
+
+    from contour_control.nodes.controller_node import ControllerNode
+
+    controller = ControllerNode(**ros_helpers.node_kwargs(rclpy_context))
+    ros_executor.add_node(controller)
+    handlers = {p.topic_name: len(p.event_handlers) for p in controller.publishers}
+    watched = ["/diagnostics", *(f"/controller_node/{t}" for t in
+                                 ("contour_error", "tracking_error", "adaptive_estimate"))]
+    assert [handlers[t] for t in watched] == [0, 0, 0, 0]
+    assert handlers["/effort_controller/commands"] > 0
+    assert all(s.event_handlers for s in controller.subscriptions)
+    told: list[Any] = []
+    listener = rclpy.create_node("late_joiner", context=rclpy_context)
+    listener.create_subscription(  # volatile publisher, transient-local subscriber
+        Float64MultiArray, "/controller_node/contour_error", lambda _m: None,
+        QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=told.append))
+    ros_executor.add_node(listener)
+    assert ros_helpers.spin_until(ros_executor, lambda: bool(told), 10.0)
+    assert told[0].last_policy_kind == rclpy.qos.QoSPolicyKind.DURABILITY

@@ -109,14 +109,15 @@ class ComposedNode(Node):
             raise rc.StartError(f"{self.config.bridge.backend_type} backend did not start: "
                                 f"{exc}") from exc
         self.joint_names = list(self.config.arm.joint_names)
-        self.state_pub = self.create_publisher(JointState, "/joint_states", rc.MONITOR_QOS)
+        self.state_pub = rc.watched_publisher(self, JointState, "/joint_states", rc.MONITOR_QOS)
         # monitoring copy of the applied command, in the node's namespace: never on the
         # actuation topic, where a bridge or a ros2_control rig would apply it
-        self.command_pub = self.create_publisher(Float64MultiArray, "~/commands",
-                                                 rc.MONITOR_QOS)
+        self.command_pub = rc.watched_publisher(self, Float64MultiArray, "~/commands",
+                                                rc.MONITOR_QOS)
         self.command_copy = rc.RowPublisher(self.command_pub, self.joint_names)
         self.monitor = rc.MonitorPublishers(self)
-        self.diag_pub = self.create_publisher(rc.DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = rc.watched_publisher(self, rc.DiagnosticArray, "/diagnostics",
+                                            rc.DIAGNOSTICS_DEPTH)
         self.create_timer(self.loop.period_s * self.loop.decimation, self._drain)
         self.create_timer(settings.diagnostics_period_s, self._publish_diagnostics,
                           clock=rc.steady_clock())

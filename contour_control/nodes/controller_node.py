@@ -66,7 +66,8 @@ class ControllerNode(Node):
                                                  rc.COMMAND_QOS)
         self.commands = rc.CommandPublisher(self.command_pub, self.arm.joint_names)
         self.monitor = rc.MonitorPublishers(self)
-        self.diag_pub = self.create_publisher(rc.DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = rc.watched_publisher(self, rc.DiagnosticArray, "/diagnostics",
+                                            rc.DIAGNOSTICS_DEPTH)
         self.create_subscription(JointState, "/joint_states", self._on_state, rc.CONTROL_QOS)
         self.create_subscription(Float64MultiArray, REFERENCE_TOPIC, self._on_reference,
                                  rc.REFERENCE_QOS)

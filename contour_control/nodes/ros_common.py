@@ -20,6 +20,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -75,6 +76,26 @@ CLOCK_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 """/clock as rclpy's time source subscribes to it (best effort, depth 1)."""
+DIAGNOSTICS_DEPTH = 10
+"""/diagnostics: reliable, keep last 10 (rclpy's default profile of a depth)."""
+
+
+def watched_publisher(node: Node, msg_type: type, topic: str,
+                      qos: QoSProfile | int) -> Publisher:
+    """A publisher of a topic that only people and recorders watch (/diagnostics, the
+    monitoring topics), without rclpy's default QoS-event handlers.
+
+    rclpy gives every publisher two handlers (incompatible QoS, incompatible type), and each
+    is a waitable that the SingleThreadedExecutor adds to its wait set and polls at every
+    spin: 7-14 us a handler and spin on the 2-vCPU VM of docs/performance.md, so the eight on
+    the controller's watched topics cost about 100 us per state. An incompatible subscriber
+    still says so: ``ros2 topic echo``, rosbag2 and rqt log incompatible QoS on their own
+    side. The loop's own topics (states, commands, /clock, the reference) keep their
+    handlers.
+    """
+    return node.create_publisher(
+        msg_type, topic, qos,
+        event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
 
 _ROS_TYPES = {
     schema.DOUBLE: Parameter.Type.DOUBLE,
@@ -359,7 +380,7 @@ class MonitorPublishers:
 
     def __init__(self, node: Node) -> None:
         def publisher(topic: str, fields: Sequence[str]) -> RowPublisher:
-            return RowPublisher(node.create_publisher(Float64MultiArray, topic, MONITOR_QOS),
+            return RowPublisher(watched_publisher(node, Float64MultiArray, topic, MONITOR_QOS),
                                 fields)
 
         self.contour = publisher("~/contour_error", MONITOR_CONTOUR)
