@@ -48,6 +48,16 @@ class Bridge:
             self.last_applied = tau
         return self.last_applied
 
+    def idle(self) -> None:
+        """Write zero torque while no controller has spoken yet (the watchdog has not
+        started); the last state is still checked against the position limits, and a state
+        outside them latches the fault and disables the backend."""
+        if self.fault is not None or not self.safety.check_position(self.last_sample):
+            self._safe_state()
+        else:
+            self.backend.write_torque(ZERO)
+            self.last_applied = ZERO
+
     def trip(self, reason: str) -> None:
         """Latch ``reason`` (a fault found outside the cycle: a second command source, the
         lockstep watchdog) and go to the safe state now, not at the next cycle."""

@@ -96,6 +96,20 @@ class SafetyLayer:
         self._t_command = t_s
         return True
 
+    def check_position(self, sample: JointSample | None) -> bool:
+        """Whether a (valid) state is inside ``position_min_rad``/``position_max_rad``; a
+        state outside trips. Invalid or missing states pass (nothing was measured)."""
+        if sample is None or not sample.valid:
+            return True
+        cfg, q = self.config, sample.position_rad
+        for i in range(2):
+            if not cfg.position_min_rad[i] <= q[i] <= cfg.position_max_rad[i]:
+                self.counters.position_limit_trips += 1
+                self.trip(f"position limit: joint {i + 1} at {q[i]:.4f} rad outside "
+                          f"[{cfg.position_min_rad[i]}, {cfg.position_max_rad[i]}]")
+                return False
+        return True
+
     def output(self, t_s: float, sample: JointSample | None = None, ref: Any = None
                ) -> tuple[float, float]:
         """The torque to apply now [N m]: the last accepted command, or zero after a trip.
@@ -120,13 +134,9 @@ class SafetyLayer:
                       f"(> {cfg.command_timeout_s} s)")
             return ZERO
         if sample is not None and sample.valid:
+            if not self.check_position(sample):
+                return ZERO
             q = sample.position_rad
-            for i in range(2):
-                if not cfg.position_min_rad[i] <= q[i] <= cfg.position_max_rad[i]:
-                    self.counters.position_limit_trips += 1
-                    self.trip(f"position limit: joint {i + 1} at {q[i]:.4f} rad outside "
-                              f"[{cfg.position_min_rad[i]}, {cfg.position_max_rad[i]}]")
-                    return ZERO
             if ref is not None:
                 e = (ref.q1 - q[0], ref.q2 - q[1])
                 for i in range(2):

@@ -495,6 +495,30 @@ def test_a_free_run_bridge_without_its_reference_yet_has_the_arm_held_where_it_s
     assert sample.position_rad == pytest.approx((end.q1, end.q2), abs=5e-3)
 
 
+def test_the_position_limits_hold_before_the_controller_has_spoken() -> None:
+    """Free run before the first command (the watchdog not started: DDS discovery may take
+    seconds): zero torque, and the arm falls under gravity. The position limits still apply:
+    the first state outside them latches the fault and disables the backend (before, only a
+    command's cycle checked them, so the arm fell through them)."""
+    from dataclasses import replace
+
+    cfg, now, bridge, seq = _free_run()
+    start = seq.start(0.0).position_rad
+    low, high = (start[0] - 0.2, start[1] - 0.2), (start[0] + 0.2, start[1] + 0.2)
+    bridge.safety.config = replace(bridge.safety.config, position_min_rad=low,
+                                   position_max_rad=high)
+    for k in range(1, 2000):
+        now[0] = k * cfg.period_s
+        sample = seq.on_tick(now[0])
+        if bridge.fault is not None:
+            break
+    beyond = [i for i in range(2) if not low[i] <= sample.position_rad[i] <= high[i]]
+    assert beyond and bridge.fault.startswith(f"position limit: joint {beyond[0] + 1} at")
+    assert bridge.safety.counters.position_limit_trips == 1
+    assert not bridge.backend.enabled and bridge.last_applied == (0.0, 0.0)
+    assert not seq.commanded  # no controller ever spoke
+
+
 def test_a_stall_of_the_bridge_itself_is_not_the_controllers_silence() -> None:
     """The bridge's process stalls for 0.3 s (six command timeouts; 0.34 s was seen by hand
     while it decoded a late reference table) while the controller keeps sending: the first

@@ -38,11 +38,13 @@ checks it against the run's reference and applies the latest accepted command.
 
 In both modes the watchdog starts with the first accepted command: until a controller has
 spoken, zero torque is applied (a bridge activated before DDS discovery has matched the
-controller must not trip). After that, silence longer than the timeout trips it: the
-controller's silence, not the bridge's own. A tick that comes after the bridge itself did
-not run for longer than the timeout (its process stalled: a large message to decode, the
-machine's load) does not trip on that tick, since the commands that came meanwhile wait to be
-read; the next tick does if none came (counted as ``own_stalls``).
+controller must not trip), and in free run each state is still checked against the
+position limits (:meth:`hardware_bridge.bridge.Bridge.idle`). After that, silence longer
+than the timeout trips it: the controller's silence, not the bridge's own. A tick that
+comes after the bridge itself did not run for longer than the timeout (its process stalled:
+a large message to decode, the machine's load) does not trip on that tick, since the
+commands that came meanwhile wait to be read; the next tick does if none came (counted as
+``own_stalls``).
 """
 
 from __future__ import annotations
@@ -344,7 +346,6 @@ class FreeRunSequencer:
         if self.commanded:
             self.bridge.apply(now_s, self.runs.reference(self.stamp_ns))
         else:
-            self.bridge.backend.write_torque((0.0, 0.0))
-            self.bridge.last_applied = (0.0, 0.0)
+            self.bridge.idle()
         self.counters.steps += 1
         return self.sample
