@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from enum import Enum
 from typing import Any
 
 from contour_control.contour import contour_error
@@ -19,6 +20,30 @@ from hardware_bridge.backends.base import JointSample, check_torque
 from hardware_bridge.config import SafetyConfig
 
 ZERO = (0.0, 0.0)
+
+
+class Silence(Enum):
+    """A watchdog check's verdict on the time since a command was last heard."""
+
+    HEARD = "heard"
+    OWN_STALL = "own stall"
+    SILENT = "silent"
+
+
+def judge_silence(now_s: float, last_check_s: float, last_heard_s: float,
+                  timeout_s: float) -> Silence:
+    """Judge the controller's silence, not the watchdog's own [s, one time base].
+
+    SILENT when nothing was heard for longer than ``timeout_s``, unless the checker itself
+    had not run for longer than that (its process stalled: a large message to decode, the
+    machine's load): then the commands that came meanwhile are still waiting to be read, the
+    verdict is OWN_STALL, and the next check judges.
+    """
+    if now_s - last_heard_s <= timeout_s:
+        return Silence.HEARD
+    if now_s - last_check_s > timeout_s:
+        return Silence.OWN_STALL
+    return Silence.SILENT
 
 
 @dataclass(slots=True)
@@ -121,14 +146,11 @@ class SafetyLayer:
         if self.fault is not None:
             return ZERO
         cfg = self.config
-        stalled = t_s - self._t_output > cfg.command_timeout_s
+        verdict = judge_silence(t_s, self._t_output, self._t_command, cfg.command_timeout_s)
         self._t_output = t_s
-        if t_s - self._t_command > cfg.command_timeout_s and stalled:
-            # the bridge itself did not run for longer than the timeout (a stalled process):
-            # the silence is its own, and a command may be waiting to be read; the next
-            # output judges the controller (the device-side timeouts bound the stall)
+        if verdict is Silence.OWN_STALL:  # the device-side timeouts bound the stall
             self.counters.own_stalls += 1
-        elif t_s - self._t_command > cfg.command_timeout_s:
+        elif verdict is Silence.SILENT:
             self.counters.watchdog_trips += 1
             self.trip(f"watchdog: no command for {t_s - self._t_command:.4f} s "
                       f"(> {cfg.command_timeout_s} s)")

@@ -59,6 +59,7 @@ from contour_control.reference import ReferenceSample
 from hardware_bridge.backends.base import JointSample
 from hardware_bridge.bridge import Bridge
 from hardware_bridge.config import PAUSE, RUN_ON
+from hardware_bridge.safety import Silence, judge_silence
 
 RESEND_FRACTION = 0.5
 """Resend a lockstep state after this fraction of the command timeout. Correctness does not
@@ -225,16 +226,16 @@ class LockstepSequencer:
         """Periodic check: (state to publish or None, whether it is a resend)."""
         if self.sample is None or self.paused:
             return None, False
-        stalled = now_s - self._t_tick > self.timeout_s
+        verdict = (judge_silence(now_s, self._t_tick, self._t_waiting_since, self.timeout_s)
+                   if self.commanded else Silence.HEARD)
         self._t_tick = now_s
         if self._held is not None:
             return self._offer(now_s, self._held), False
         if self.tripped:
             return self._advance(now_s), False
-        silent = self.commanded and now_s - self._t_waiting_since > self.timeout_s
-        if silent and stalled:  # the bridge's own silence: read what waited first
+        if verdict is Silence.OWN_STALL:  # the bridge's own silence: read what waited first
             self.counters.own_stalls += 1
-        elif silent:
+        elif verdict is Silence.SILENT:
             self.counters.watchdog_trips += 1
             self.bridge.safety.counters.watchdog_trips += 1
             self.bridge.trip(
