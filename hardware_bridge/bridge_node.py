@@ -271,6 +271,7 @@ class BridgeNode(LifecycleNode):
             self._start_ticks(period_s)
 
     def _start_ticks(self, period_s: float) -> None:
+        """(Re)start the cycle timer at ``period_s`` [s]."""
         if self._timer is not None:
             self.destroy_timer(self._timer)
         self._timer = self.create_timer(period_s, self._on_tick)

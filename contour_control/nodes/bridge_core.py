@@ -73,6 +73,7 @@ every period. A tick costs the bridge's process the executor's overhead (about 1
 with the EventsExecutor, 340 us with the SingleThreadedExecutor on the 2-vCPU VM of
 docs/performance.md): at the loop rate that was 12-34 % of a vCPU taken from the loop."""
 
+
 def time_ns(t_s: float) -> int:
     """A sample time [s] as the integer nanoseconds of its published stamp."""
     return round(t_s * 1e9)
