@@ -17,18 +17,19 @@ Two closed loops, run one after the other, alternating ``--repeats`` times, each
 - **chain**: planner_node, controller_node (``node.trigger: state``) and bridge_node in
   lockstep, unpaced (``backend.sim.real_time_factor: 0``, ``at_end: run_on``): each command
   is applied through the safety layer, the simulated plant advances one period (RK4
-  sub-steps) and the next state is published, with /clock; the controller also publishes its
-  three monitoring topics after each command.
+  sub-steps) and the next state is published (/clock and the controller's monitoring topics
+  are published only while something subscribes to them: nothing does here).
 
-Figures, from the probe's receive times: **state -> command** (the command's receive time
-minus that of the state it answers, matched by the stamp tag: one DDS hop each way as the
-probe sees them, plus the answering side's work) and **round trip** (from one state to the
-next: both hops plus both sides' work), p50 and p99; and the chain's excess over bare at
-each. The issue's target is at most 20 % at p50 and p99. Each figure is the median over
-the rounds of that round's percentile (one round the VM stalls does not decide it), and
-beside it the **CPU per loop** of each process (its user + system time over the window,
-from /proc, divided by the round trips): what a process costs, which the machine's
-scheduling noise moves far less than latency.
+Figures, from the DDS source timestamps of the samples the probe receives (when each was
+published, on the one system clock of this machine; the probe's own delivery and
+scheduling are not in them): **state -> command** (the command's publication minus that of
+the state it answers, matched by the stamp tag: one DDS hop plus the answering side's
+work) and **round trip** (from one state's publication to the next one's: both hops plus
+both sides' work), p50 and p99; and the chain's excess over bare at each. The issue's
+target is at most 20 % at p50 and p99. Each figure is the median over the rounds of that
+round's percentile (one round the VM stalls does not decide it), and beside it the **CPU
+per loop** of each process (its user + system time over the window, from /proc, divided by
+the round trips): what a process costs.
 """
 
 from __future__ import annotations
@@ -174,14 +175,16 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
     states: list[tuple[float, int]] = []
     commands: list[tuple[float, int | None]] = []
+    # each sample's DDS source timestamp: when its writer published it (one system clock on
+    # this machine), so the figures do not include the probe's own delivery and scheduling
     node.create_subscription(
         JointState, "/joint_states",
-        lambda m: states.append((time.perf_counter(),
-                                 stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec))), qos)
+        lambda m, info: states.append((info["source_timestamp"] * 1e-9, stamp_ns(
+            m.header.stamp.sec, m.header.stamp.nanosec))), qos)
     node.create_subscription(
         Float64MultiArray, "/effort_controller/commands",
-        lambda m: commands.append((time.perf_counter(),
-                                   answered_stamp_ns([d.label for d in m.layout.dim]))), qos)
+        lambda m, info: commands.append((info["source_timestamp"] * 1e-9, answered_stamp_ns(
+            [d.label for d in m.layout.dim]))), qos)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
