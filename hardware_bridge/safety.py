@@ -35,13 +35,15 @@ def judge_silence(now_s: float, last_check_s: float, last_heard_s: float,
     """Judge the controller's silence, not the watchdog's own [s, one time base].
 
     SILENT when nothing was heard for longer than ``timeout_s``, unless the checker itself
-    had not run for longer than that (its process stalled: a large message to decode, the
-    machine's load): then the commands that came meanwhile are still waiting to be read, the
-    verdict is OWN_STALL, and the next check judges.
+    had not run for longer than that while the controller was still heard at its previous
+    check (its process stalled: a large message to decode, the machine's load): then the
+    commands that came meanwhile are still waiting to be read, the verdict is OWN_STALL, and
+    the next check judges. One stall is forgiven, not a series: checks that keep coming
+    slower than the timeout trip at the second.
     """
     if now_s - last_heard_s <= timeout_s:
         return Silence.HEARD
-    if now_s - last_check_s > timeout_s:
+    if now_s - last_check_s > timeout_s and last_check_s - last_heard_s <= timeout_s:
         return Silence.OWN_STALL
     return Silence.SILENT
 

@@ -583,6 +583,32 @@ def test_a_stall_of_the_bridge_itself_is_not_the_controllers_silence() -> None:
     assert seq.tripped and seq.bridge.fault.startswith("watchdog: no command for")
 
 
+def test_a_bridge_ticking_ever_slower_than_the_timeout_still_trips() -> None:
+    """The own-stall rule forgives one stall, not a series: with every tick more than a
+    command timeout after the last and the controller silent, the second tick trips (before,
+    each tick counted as the bridge's own stall and the watchdog never fired)."""
+    cfg, now, bridge, seq = _free_run()
+    seq.start(0.0)
+    seq.on_command(0.0, (1.0, 0.5))
+    gap = 1.2 * cfg.safety.command_timeout_s
+    for k in range(1, 10):
+        now[0] = k * gap
+        seq.on_tick(now[0])
+        if bridge.fault is not None:
+            break
+    assert k == 2 and bridge.fault.startswith("watchdog: no command for")
+    assert bridge.safety.counters.own_stalls == 1
+
+    lockstep = LockstepSequencer(_bridge(), timeout_s=0.05, runs=Runs())
+    lockstep.start(0.0)
+    lockstep.on_command(0.0, (0.0, 0.0))
+    for k in range(1, 10):
+        lockstep.on_tick(k * 0.06)
+        if lockstep.tripped:
+            break
+    assert k == 2 and lockstep.counters.own_stalls == 1
+
+
 def test_the_bridge_trips_on_the_first_state_beyond_the_following_bound(table) -> None:
     """Defence in depth: the bridge checks each state against the run's reference itself.
     An arm held far off the path: the first state beyond safety.following_error_rad trips
