@@ -304,12 +304,9 @@ class BridgeNode(LifecycleNode):
         if tag is None:
             return "no run"
         if self.runs.table is None:
-            if tag.plan == HOLD_PLAN:
-                return (f"run {tag.run} without a reference: our controller holds the arm "
-                        "where it is (following error checked against that position until "
-                        "the planner's table arrives)")
-            return (f"run {tag.run} without a reference (no following-error check until the "
-                    "planner's table arrives)")
+            held = ": our controller holds the arm where it is" if tag.plan == HOLD_PLAN else ""
+            return (f"run {tag.run} without a reference{held} (no following-error check "
+                    "until the planner's table arrives)")
         return (f"run {tag.run} following plan {tag.plan} ({self.runs.table.duration_s:g} s) "
                 f"from t = {tag.t0_ns * 1e-9:.3f} s")
 

@@ -265,8 +265,7 @@ class SafetyConfig:
                                                   le=100.0)
     following_error_rad: tuple[float, float] = param(
         (0.3, 0.3), doc="largest |q - q_d| per joint before a trip (against the planner's "
-        "reference; in free run before it, the position held)", unit="rad", gt=0.0, le=100.0,
-        eq="10")
+        "reference)", unit="rad", gt=0.0, le=100.0, eq="10")
     contour_error_m: float = param(0.02, doc="largest |contour error| before a trip",
                                    unit="m", gt=0.0, le=10.0, eq="40")
 

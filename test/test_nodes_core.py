@@ -519,32 +519,6 @@ def test_the_position_limits_hold_before_the_controller_has_spoken() -> None:
     assert not seq.commanded  # no controller ever spoke
 
 
-def test_a_free_run_hold_is_checked_against_the_position_it_holds() -> None:
-    """Plan ``hold`` (free run before the planner's table): the bridge checks each state
-    against the run's first position as it checks a path, so a controller that drives the
-    arm away trips the following-error bound (before, only the position limits applied)."""
-    from dataclasses import replace
-
-    cfg, now, bridge, seq = _free_run()
-    bridge.safety.config = replace(
-        bridge.safety.config, following_error_rad=(0.3, 1.5),
-        position_min_rad=(-100.0, -100.0), position_max_rad=(100.0, 100.0))
-    start = seq.start(0.0).position_rad
-    assert seq.runs.tag.plan == HOLD_PLAN
-    error = 0.0
-    for k in range(1, 3000):
-        now[0] = k * cfg.period_s
-        seq.on_command(now[0], (60.0, 0.0))  # joint 1 pushed away from the hold
-        sample = seq.on_tick(now[0])
-        if bridge.fault is not None:
-            break
-        error = abs(sample.position_rad[0] - start[0])
-        assert error <= 0.3
-    assert bridge.fault is not None and bridge.fault.startswith("following error: joint 1")
-    assert abs(sample.position_rad[0] - start[0]) > 0.3 and error > 0.25
-    assert not bridge.backend.enabled and bridge.last_applied == (0.0, 0.0)
-
-
 def test_a_stall_of_the_bridge_itself_is_not_the_controllers_silence() -> None:
     """The bridge's process stalls for 0.3 s (six command timeouts; 0.34 s was seen by hand
     while it decoded a late reference table) while the controller keeps sending: the first

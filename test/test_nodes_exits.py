@@ -214,10 +214,7 @@ def test_a_watchdog_trip_is_logged_with_its_figure(ros_subprocess_env: dict[str,
             time.sleep(0.005)
         n.destroy_node(); rclpy.shutdown()
     """)
-    # the source sends zero torque, so the arm falls away from the run's hold position: the
-    # following-error bound is opened so that the watchdog is what trips
     bridge = _start("bridge_node", ros_subprocess_env, "-p", "bridge_node:backend.mode:=free_run",
-                    "-p", "bridge_node:safety.following_error_rad:=[100.0, 100.0]",
                     pre=("--autostart",))
     try:
         sender = subprocess.run([sys.executable, "-c", code], env=ros_subprocess_env,

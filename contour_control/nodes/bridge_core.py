@@ -10,12 +10,11 @@ time is 0) and the table's plan id, and every published state names it in
 follows the same run, so both evaluate the same reference at the same time; the safety
 layer checks every state against it (joint following error, contour error) and trips on the
 first state beyond a bound: the torque applied after that state is zero. Without a table
-the run's plan says what our controller does: ``none`` in lockstep (the plant waits for a
-command: the controller sends nothing, only the watchdog and the position limits apply, and
+only the watchdog and the position limits apply, and the run's plan says what our controller
+does: ``none`` in lockstep (the plant waits for a command: the controller sends nothing, and
 the scenario starts from its initial state when the table comes), ``hold`` in free run (the
 plant runs on: the controller holds the arm where the run started, as a ros2_control
-controller holds its position on activation, until the table starts a new run; the bridge
-checks the joint following error against that position).
+controller holds its position on activation, until the table starts a new run).
 
 **Lockstep** (``backend.mode: lockstep``): the state of step k is published, then the plant
 waits. The answer for step k is the first command that either carries the tag of step k's
@@ -54,7 +53,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from contour_control.nodes.joint_input import HOLD_PLAN, NO_PLAN, RunTag
-from contour_control.nodes.reference_table import ReferenceTable, hold_table
+from contour_control.nodes.reference_table import ReferenceTable
 from contour_control.reference import ReferenceSample
 from hardware_bridge.backends.base import JointSample
 from hardware_bridge.bridge import Bridge
@@ -307,7 +306,6 @@ class FreeRunSequencer:
         self.stamp_ns = 0
         self.commanded = False
         self.paused = False
-        self._hold: ReferenceSample | None = None
 
     @property
     def tripped(self) -> bool:
@@ -323,8 +321,6 @@ class FreeRunSequencer:
         self.sample = self.bridge.read()
         self.stamp_ns = self.clock_ns()
         self.runs.start(self.stamp_ns, HOLD_PLAN)
-        self._hold = hold_table(self.bridge.safety.arm_params,
-                                self.sample.position_rad).sample(0.0)
         self.counters.runs += 1
         return self.sample
 
@@ -345,13 +341,12 @@ class FreeRunSequencer:
         self.commanded = True
 
     def on_tick(self, now_s: float) -> JointSample:
-        """Read, stamp, check against the run's reference (plan ``hold``: the position the
-        run started from), apply; the state to publish (stamped :attr:`stamp_ns`)."""
+        """Read, stamp, check against the run's reference, apply; the state to publish
+        (stamped :attr:`stamp_ns`)."""
         self.sample = self.bridge.read()
         self.stamp_ns = self.clock_ns()
         if self.commanded:
-            ref = self.runs.reference(self.stamp_ns)
-            self.bridge.apply(now_s, self._hold if ref is None else ref)
+            self.bridge.apply(now_s, self.runs.reference(self.stamp_ns))
         else:
             self.bridge.idle()
         self.counters.steps += 1
