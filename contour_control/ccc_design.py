@@ -34,14 +34,15 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from contour_control.contour import contour_error_row
+from contour_control.contour import contour_error_row, coupling_gains
 from contour_control.control.cross_coupling import CrossCouplingGains
 from contour_control.control.factory import JOINT_CONTROLLERS, ControllerConfig
 from contour_control.control.sliding_surface import surface
-from contour_control.model.two_link import TwoLinkParams, coriolis, gravity, inertia, jacobian
+from contour_control.control.smc_terms import equivalent_control
+from contour_control.model.two_link import CORIOLIS_VARIANTS, TwoLinkParams, inertia, jacobian
 from contour_control.params import Config, load_config
 from contour_control.planning.trajectory import PROFILES
-from contour_control.reference import DDQ1, DDQ2, DQ1, DQ2, Q1, Q2, X, Y
+from contour_control.reference import DQ1, DQ2, Q1, Q2, X, Y
 from contour_control.runs import trajectory_for
 from contour_control.simulation import reference_grid
 
@@ -53,9 +54,9 @@ DESIGN_SAMPLES = 4000
 """The path is checked at the control period, or at this many points when that is more (the
 continuous mode's 1e-5 s step): the effective inertia changes on the path's own time scale."""
 OMEGA_SPAN = (1e-3, 10.0)
+"""The bandwidths searched, as omega times the loop's step [-]."""
 REFERENCE_GAIN_SPAN = (1e-6, 100.0)
 """The reference gains k searched [-] (100: ``ccc.reference_gain``'s bound)."""
-"""The bandwidths searched, as omega times the loop's step [-]."""
 
 
 def joint_loop(controller: ControllerConfig, law: str) -> tuple[np.ndarray, np.ndarray,
@@ -141,7 +142,7 @@ def path_loops(rows: np.ndarray, model: TwoLinkParams, controller: ControllerCon
         _, nx, ny = contour_error_row(r[X], r[Y], r)
         minv[i] = np.linalg.inv(mass)
         damping[i] = mass * lam + np.diag(dd)
-        c[i] = np.array([nx, ny]) @ jac
+        c[i] = coupling_gains(tuple(jac.ravel()), nx, ny)
         v[i] = np.linalg.solve(jac, [nx, ny])
     return PathLoops(rows[:, 0].copy(), minv, damping, np.broadcast_to(np.diag(kk), (n, 2, 2)),
                      c, v)
@@ -272,7 +273,6 @@ class GainDesign:
     """The joint loop alone is stable along the normal (else nothing can be recommended)."""
     omega_bound: float
     """Largest contour-loop bandwidth at the lightest point that is stable [rad/s]."""
-    omega_requested: float | None
     omega: float
     """The bandwidth the gains are designed for [rad/s]."""
     limited_by: str
@@ -358,7 +358,7 @@ def design_gains(config: Config, path: str | None = None, damping: float = 0.7,
         law=law, path=path, timing=timing, damping=damping,
         inertia_kg=(m_ref, float(np.median(m)), float(m.max())),
         lightest_t_s=float(loops.t_s[light]),
-        joint_stable=joint_stable, omega_bound=bound, omega_requested=bandwidth,
+        joint_stable=joint_stable, omega_bound=bound,
         omega=omega, limited_by=limited_by, kp=kp, kd=kd, headroom_nm=headroom,
         force_limit_n=min(force, schema_bound("force_limit_n")),
         reference_gain_bound=k_bound, reference_gain=k_margin,
@@ -369,13 +369,11 @@ def planned_torque(rows: np.ndarray, model: TwoLinkParams, variant: str) -> np.n
     """The torque the planned motion needs on the controller's ``model``, inverse dynamics
     M qdd_d + C(q_d, dq_d) dq_d + G(q_d) (eq 43, Coriolis ``variant``) at each reference row,
     (n, 2) [N m]."""
+    index = CORIOLIS_VARIANTS.index(variant)
     out = np.empty((len(rows), 2))
-    for i, r in enumerate(rows):
-        m11, m12, m22 = inertia(model, r[Q2])
-        c11, c12, c21, c22 = coriolis(model, r[Q2], r[DQ1], r[DQ2], variant)
-        g1, g2 = gravity(model, r[Q1], r[Q2])
-        out[i, 0] = m11 * r[DDQ1] + m12 * r[DDQ2] + c11 * r[DQ1] + c12 * r[DQ2] + g1
-        out[i, 1] = m12 * r[DDQ1] + m22 * r[DDQ2] + c21 * r[DQ1] + c22 * r[DQ2] + g2
+    for i, r in enumerate(rows):  # eq (17)'s u_eq on the reference: s = 0, dq = dq_d
+        out[i] = equivalent_control(model, index, r[Q1], r[Q2], r[DQ1], r[DQ2], r,
+                                    0.0, 0.0, 0.0, 0.0)[:2]
     return out
 
 

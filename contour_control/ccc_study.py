@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from contour_control.campaign.batch import ReferenceGrid, simulate_runs
-from contour_control.ccc_design import GainDesign, design_gains, joint_loop
+from contour_control.ccc_design import GainDesign, design_gains, joint_loop, schema_bound
 from contour_control.control.factory import JOINT_CONTROLLERS, ControllerConfig
 from contour_control.jit import process_pool
 from contour_control.model.two_link import ModelError, inertia
@@ -310,7 +310,8 @@ def ccc_config(config: Config, setting: CCCSetting, design: GainDesign | None) -
         config.controller.ccc, sign="negative_feedback", form=setting.form,
         kp=setting.multiple * design.kp, kd=setting.multiple * design.kd,
         force_limit_n=max(design.force_limit_n, 1e-6),
-        reference_gain=min(100.0, setting.multiple * design.reference_gain),
+        reference_gain=min(schema_bound("reference_gain"),
+                           setting.multiple * design.reference_gain),
         correction_limit_m=max(design.correction_limit_m, 1e-9))
     return replace(config, controller=replace(config.controller, ccc=ccc))
 

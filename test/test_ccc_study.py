@@ -109,7 +109,6 @@ def test_a_cell_equals_a_single_run_of_its_configuration(khz, law: str) -> None:
     assert designed.controller.ccc.form == "reference"
     assert cell.without_m == pytest.approx(steady(config, profile, law), rel=1e-9)
     assert cell.with_m == pytest.approx(steady(designed, profile, f"ccc_{law}"), rel=1e-9)
-    assert cell.ratio == pytest.approx(cell.with_m / cell.without_m)
 
 
 @pytest.mark.parametrize("law", JOINT_CONTROLLERS)

@@ -75,9 +75,11 @@ def test_a_plant_pushed_off_the_path_trips_within_one_cycle_over_dds(
     _, bridge, states = _split_nodes(ros_executor, rclpy_context, ros_helpers,
                                      PUSHED)
     period_ns = round(bridge.config.period_s * 1e9)
+    from contour_control.nodes.bridge_core import WATCH_FRACTION
+
     # unpaced lockstep: the cycle timer only watches the silence, 1/20 of the timeout apart
     assert bridge._timer.timer_period_ns == round(
-        0.05 * bridge.config.sim.lockstep_timeout_s * 1e9) > period_ns
+        WATCH_FRACTION * bridge.config.sim.lockstep_timeout_s * 1e9) > period_ns
     assert ros_helpers.spin_until(ros_executor, lambda: bridge.bridge.fault is not None, 60.0)
     assert bridge._timer.timer_period_ns == period_ns  # tripped: the plant on the wall clock
     m = FAULT.fullmatch(bridge.bridge.fault)

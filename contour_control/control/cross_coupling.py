@@ -39,7 +39,6 @@ from contour_control.schema import param
 CCC_SIGNS = ("negative_feedback", "paper")
 NEGATIVE_FEEDBACK = CCC_SIGNS.index("negative_feedback")
 CCC_FORMS = ("torque", "torque_unintegrated", "reference")
-TORQUE_FORM = CCC_FORMS.index("torque")
 UNINTEGRATED_FORM = CCC_FORMS.index("torque_unintegrated")
 REFERENCE_FORM = CCC_FORMS.index("reference")
 

@@ -142,13 +142,14 @@ class ControllerNode(Node):
         of a run, the first law failure of a run."""
         c = self.core.counters
         log = self.get_logger()
-        if c.runs != runs and run is not None and run.plan == HOLD_PLAN:
-            log.info(f"bridge run {run.run} has no reference yet: holding the arm where it "
-                     "is until the bridge has the planner's table")
-        elif c.runs != runs and run is not None:
-            log.info(f"following bridge run {run.run} (plan {run.plan}, reference time 0 at "
-                     f"stamp {run.t0_ns * 1e-9:.6f} s)")
+        if c.runs != runs and run is not None:
             self._warned_stale = self._warned_failure = False
+            if run.plan == HOLD_PLAN:
+                log.info(f"bridge run {run.run} has no reference yet: holding the arm where "
+                         "it is until the bridge has the planner's table")
+            else:
+                log.info(f"following bridge run {run.run} (plan {run.plan}, reference time 0 "
+                         f"at stamp {run.t0_ns * 1e-9:.6f} s)")
         if c.stale_states != stale and not self._warned_stale:
             self._warned_stale = True
             log.warning(f"stale state dropped: stamp {ns * 1e-9:.6f} s is older than the last "
