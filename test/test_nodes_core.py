@@ -581,6 +581,7 @@ def test_a_bridge_ticking_ever_slower_than_the_timeout_still_trips() -> None:
         if lockstep.tripped:
             break
     assert k == 2 and lockstep.counters.own_stalls == 1
+    assert lockstep.bridge.safety.counters.own_stalls == 1  # /diagnostics safety.own_stalls
 
 
 def test_the_bridge_trips_on_the_first_state_beyond_the_following_bound(table) -> None:

@@ -235,6 +235,7 @@ class LockstepSequencer:
             return self._advance(now_s), False
         if verdict is Silence.OWN_STALL:  # the bridge's own silence: read what waited first
             self.counters.own_stalls += 1
+            self.bridge.safety.counters.own_stalls += 1
         elif verdict is Silence.SILENT:
             self.counters.watchdog_trips += 1
             self.bridge.safety.counters.watchdog_trips += 1
