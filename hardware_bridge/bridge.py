@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+
+import numpy as np
 
 from hardware_bridge.backends.base import Backend, JointSample, shutdown
 from hardware_bridge.safety import ZERO, SafetyLayer
@@ -38,8 +39,9 @@ class Bridge:
         """Offer a command from the controller (validated, clamped, counted)."""
         return self.safety.command(t_s, tau_nm)
 
-    def apply(self, t_s: float, ref: Any = None) -> tuple[float, float]:
-        """Write the safe torque for time ``t_s``; returns what was written."""
+    def apply(self, t_s: float, ref: np.ndarray | None = None) -> tuple[float, float]:
+        """Write the safe torque for time ``t_s`` (checked against the reference row
+        ``ref``, if given); returns what was written."""
         tau = self.safety.output(t_s, self.last_sample, ref)
         if self.backend.fault is not None or self.safety.fault is not None:
             self._safe_state()
@@ -70,7 +72,7 @@ class Bridge:
             self.backend.disable()
         self.last_applied = ZERO
 
-    def cycle(self, t_s: float | None = None, ref: Any = None) -> JointSample:
+    def cycle(self, t_s: float | None = None, ref: np.ndarray | None = None) -> JointSample:
         """Read a state, then apply the latest command (at ``t_s``, default the sample time)."""
         sample = self.read()
         self.apply(sample.t if t_s is None else t_s, ref)

@@ -36,7 +36,6 @@ from contour_control.nodes.bridge_core import (
     FreeRunSequencer,
     LockstepSequencer,
     Runs,
-    time_ns,
 )
 from contour_control.nodes.controller_node import COMMAND_TOPIC, REFERENCE_TOPIC
 from contour_control.nodes.joint_input import HOLD_PLAN, RunTag, answered_stamp_ns
@@ -72,7 +71,11 @@ class BridgeNode(LifecycleNode):
         self.joint_names = tuple(self.params["arm"].joint_names)
         self._state_msg = JointState()
         self._state_msg.name = list(self.joint_names)
+        for field in ("position", "velocity", "effort"):  # refilled in place, per state
+            setattr(self._state_msg, field, array("d", (0.0, 0.0)))
+        self._stamp = self._state_msg.header.stamp
         self._clock_msg = Clock()
+        self._clock_heard: rc.Heard | None = None
         self._tag: RunTag | None = None
         self._timer = None
         self._tick_period_s = 0.0
@@ -117,6 +120,7 @@ class BridgeNode(LifecycleNode):
         self.state_pub = self.create_lifecycle_publisher(JointState, "/joint_states",
                                                          rc.CONTROL_QOS)
         self.clock_pub = self.create_lifecycle_publisher(Clock, "/clock", rc.CLOCK_QOS)
+        self._clock_heard = rc.Heard(self.clock_pub)  # nodes with use_sim_time
         self.get_logger().info(
             f"configured: {config.backend_type} backend, {config.mode}, "
             f"{config.rate_hz:g} Hz, watchdog {watchdog_s(config)} s")
@@ -192,13 +196,13 @@ class BridgeNode(LifecycleNode):
             self.state_pub = None
         if self.clock_pub is not None:
             self.destroy_lifecycle_publisher(self.clock_pub)
-            self.clock_pub = None
+            self.clock_pub = self._clock_heard = None
         self.bridge = None
         self.sequencer = None
 
     # ---------------------------------------------------------------- inputs
     def _now(self) -> float:
-        return time.monotonic()
+        return time.monotonic()  # the bridge's wall time base (watchdog, pace)
 
     def _clock_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -225,10 +229,11 @@ class BridgeNode(LifecycleNode):
         tag = answered_stamp_ns([d.label for d in msg.layout.dim])
         was_paused, run = self.sequencer.paused, self.runs.number
         sample = self.sequencer.on_command(self._now(), msg.data, tag)
-        self._report_run_end(was_paused, run)
         if sample is not None:
-            self._publish(sample)
-        self._retime()
+            self._publish(sample)  # first: the state is what the controller waits for
+        self._report_run_end(was_paused, run)
+        if self.bridge is not None and self.bridge.fault is not None:
+            self._retime()  # a command changes the cycle's period only by a trip
 
     def _check_sources(self) -> None:
         """Trip when a second node publishes on the command topic: two controllers (or a
@@ -320,24 +325,22 @@ class BridgeNode(LifecycleNode):
         if not sample.valid:
             self.invalid_samples += 1
             return
-        t_start = self._now()
-        msg = self._state_msg  # one message object, refilled (rclpy serialises on publish)
-        lockstep = self.config.mode == "lockstep"
-        ns = time_ns(sample.t) if lockstep else self.sequencer.stamp_ns
-        stamp = msg.header.stamp
-        stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
-        if (lockstep and self.settings.publish_clock and self.clock_pub is not None
-                and self.clock_pub.get_subscription_count()):  # nodes with use_sim_time
+        t_start = time.monotonic()
+        msg = self._state_msg  # one message, refilled in place (rclpy serialises on publish)
+        stamp = self._stamp
+        stamp.sec, stamp.nanosec = divmod(self.sequencer.stamp_ns, 1_000_000_000)
+        if (self._clock_heard is not None and self.config.mode == "lockstep"
+                and self.settings.publish_clock and self._clock_heard()):
             self._clock_msg.clock = stamp
             self.clock_pub.publish(self._clock_msg)
         tag = self.runs.tag
         if tag is not self._tag:  # the label is formatted once per run
             self._tag, msg.header.frame_id = tag, tag.label()
-        msg.position = array("d", sample.position_rad)
-        msg.velocity = array("d", sample.velocity_rad_s)
-        msg.effort = array("d", sample.effort_nm)
+        msg.position[0], msg.position[1] = sample.position_rad
+        msg.velocity[0], msg.velocity[1] = sample.velocity_rad_s
+        msg.effort[0], msg.effort[1] = sample.effort_nm
         self.state_pub.publish(msg)
-        self.max_publish_s = max(self.max_publish_s, self._now() - t_start)
+        self.max_publish_s = max(self.max_publish_s, time.monotonic() - t_start)
 
     def _publish_diagnostics(self) -> None:
         state = self._state_machine.current_state[1] if hasattr(self, "_state_machine") else ""

@@ -12,10 +12,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from enum import Enum
-from typing import Any
 
-from contour_control.contour import contour_error
-from contour_control.model.two_link import TwoLinkParams, forward_kinematics
+import numpy as np
+
+from contour_control.contour import monitor
+from contour_control.model.two_link import TwoLinkParams
 from hardware_bridge.backends.base import JointSample, check_torque
 from hardware_bridge.config import SafetyConfig
 
@@ -81,6 +82,7 @@ class SafetyLayer:
     def __init__(self, config: SafetyConfig, arm: TwoLinkParams | None = None) -> None:
         self.config = config
         self.arm_params = arm if arm is not None else TwoLinkParams()
+        self._arm = np.array(self.arm_params, dtype=float)
         self.counters = SafetyCounters()
         self.fault: str | None = "not armed"
         self._command = ZERO
@@ -137,13 +139,13 @@ class SafetyLayer:
                 return False
         return True
 
-    def output(self, t_s: float, sample: JointSample | None = None, ref: Any = None
-               ) -> tuple[float, float]:
+    def output(self, t_s: float, sample: JointSample | None = None,
+               ref: np.ndarray | None = None) -> tuple[float, float]:
         """The torque to apply now [N m]: the last accepted command, or zero after a trip.
 
-        ``ref`` (optional) is the reference at ``t_s``: anything with ``q1, q2`` for the
-        joint following-error check, plus the :class:`ReferenceSample` contour fields
-        (``kind``, ``cx``, ...) for the contour-error check of eq (40).
+        ``ref`` (optional) is the reference row at ``t_s`` (contour_control.reference
+        layout) for the joint following-error and the contour-error (eq 40) checks: the
+        errors are those the controller reports (``contour.monitor``).
         """
         if self.fault is not None:
             return ZERO
@@ -160,20 +162,19 @@ class SafetyLayer:
         if sample is not None and sample.valid:
             if not self.check_position(sample):
                 return ZERO
-            q = sample.position_rad
             if ref is not None:
-                e = (ref.q1 - q[0], ref.q2 - q[1])
+                (q1, q2), (w1, w2) = sample.position_rad, sample.velocity_rad_s
+                errors = monitor(self._arm, q1, q2, w1, w2, ref)
                 for i in range(2):
-                    if abs(e[i]) > cfg.following_error_rad[i]:
+                    e = errors[4 + i]  # q - q_d
+                    if abs(e) > cfg.following_error_rad[i]:
                         self.counters.following_error_trips += 1
-                        self.trip(f"following error: joint {i + 1} {e[i]:.4f} rad "
+                        self.trip(f"following error: joint {i + 1} {-e:.4f} rad "
                                   f"(bound {cfg.following_error_rad[i]})")
                         return ZERO
-                if hasattr(ref, "kind"):
-                    x, y = forward_kinematics(self.arm_params, q[0], q[1])
-                    eps = contour_error(x, y, ref)[0]
-                    if abs(eps) > cfg.contour_error_m:
-                        self.counters.contour_error_trips += 1
-                        self.trip(f"contour error {eps:.5f} m (bound {cfg.contour_error_m})")
-                        return ZERO
+                eps = errors[0]
+                if abs(eps) > cfg.contour_error_m:
+                    self.counters.contour_error_trips += 1
+                    self.trip(f"contour error {eps:.5f} m (bound {cfg.contour_error_m})")
+                    return ZERO
         return self._command

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from contour_control.model.two_link import gravity
-from contour_control.reference import ReferenceSample
+from contour_control.reference import ReferenceSample, as_row
 from hardware_bridge import Bridge, SafetyLayer, load_bridge_config, session
 from hardware_bridge.backends.sim import SimBackend
 from hardware_bridge.config import default_section
@@ -259,8 +259,8 @@ def test_over_limit_torque_is_clamped_and_counted():
 
 def test_following_error_trips_to_zero_torque():
     cfg = config(following_error_rad=[0.05, 0.05])
-    ref = ReferenceSample(0.0, 0.4, 0.0, 0, 0, 0, 0, 0.0, 0.0, 0, 0, 0, 0)
-    far = ReferenceSample(0.0, 0.4, 0.0, 0, 0, 0, 0, 0.06, 0.0, 0, 0, 0, 0)
+    ref = as_row(ReferenceSample(0.0, 0.4, 0.0, 0, 0, 0, 0, 0.0, 0.0, 0, 0, 0, 0))
+    far = as_row(ReferenceSample(0.0, 0.4, 0.0, 0, 0, 0, 0, 0.06, 0.0, 0, 0, 0, 0))
     with make_bridge(cfg) as br:
         br.start(0.0)
         assert run_hold(br, 3, ref=ref)[-1] == (1.0, 0.5)
@@ -273,7 +273,8 @@ def test_following_error_trips_to_zero_torque():
 def test_contour_error_trips():
     cfg = config(contour_error_m=0.01)
     # Line along x through y = 0.02 m: the arm at q = 0 has its tip at (0.4, 0), 2 cm off.
-    ref = ReferenceSample(0.0, 0.4, 0.02, 0, 0, 0, 0, 0.0, 0.0, 0, 0, 0, 0, cx=0.0, cy=1.0)
+    ref = as_row(ReferenceSample(0.0, 0.4, 0.02, 0, 0, 0, 0, 0.0, 0.0, 0, 0, 0, 0, cx=0.0,
+                                 cy=1.0))
     with make_bridge(cfg) as br:
         br.start(0.0)
         assert run_hold(br, 1, ref=ref)[-1] == (0.0, 0.0)

@@ -276,3 +276,78 @@ def test_watched_topics_add_no_waitables_and_a_mismatch_is_still_reported(
     ros_executor.add_node(listener)
     assert ros_helpers.spin_until(ros_executor, lambda: bool(told), 10.0)
     assert told[0].last_policy_kind == rclpy.qos.QoSPolicyKind.DURABILITY
+
+
+def test_heard_asks_the_graph_once_a_period_and_sees_a_change_within_it() -> None:
+    from contour_control.nodes.ros_common import Heard
+
+    class Publisher:
+        subscribers, asked = 0, 0
+
+        def get_subscription_count(self) -> int:
+            self.asked += 1
+            return self.subscribers
+
+    now = [10.0]
+    pub = Publisher()
+    heard = Heard(pub, 0.1, clock=lambda: now[0])
+    assert [heard() for _ in range(50)] == [False] * 50 and pub.asked == 1
+    pub.subscribers = 1
+    now[0] += 0.09
+    assert not heard() and pub.asked == 1  # remembered within the period
+    now[0] += 0.01
+    assert heard() and pub.asked == 2
+    pub.subscribers = 0
+    now[0] += 0.1
+    assert not heard() and pub.asked == 3
+
+
+def test_a_monitoring_subscriber_that_joins_or_leaves_is_seen_within_the_check_period(
+        rclpy_context: Any, ros_executor: Any, probe: Any, ros_helpers: Any) -> None:
+    """The controller publishes a monitoring topic only while it has a subscriber, asking
+    the graph every HEARD_CHECK_PERIOD_S: one that joins mid-run (``ros2 topic echo``) gets
+    the samples of the states after that, and after it leaves none are published."""
+    import rclpy
+    from std_msgs.msg import Float64MultiArray
+
+    from contour_control.nodes.controller_node import ControllerNode
+    from contour_control.nodes.planner_node import PlannerNode
+    from contour_control.nodes.ros_common import HEARD_CHECK_PERIOD_S
+
+    spin = ros_helpers.spin_until
+    controller = ControllerNode(**ros_helpers.node_kwargs(rclpy_context))
+    planner = PlannerNode(**ros_helpers.node_kwargs(rclpy_context))
+    ros_executor.add_node(controller)
+    ros_executor.add_node(planner)
+    assert spin(ros_executor, lambda: controller.core.reference is not None, 10.0)
+    _wait_matched(ros_executor, ros_helpers, probe.state_pub)
+    published: list[Any] = []
+    contour_pub = controller.monitor.contour.publisher
+    publish = contour_pub.publish
+    contour_pub.publish = lambda m: (published.append(list(m.data)), publish(m))
+    t = [0.0]
+
+    def states(n: int) -> None:
+        for _ in range(n):
+            t[0] += 0.001
+            probe.send(["joint1", "joint2"], [0.3, 0.3], [0.0, 0.0], t[0])
+            steps = controller.core.counters.steps
+            assert spin(ros_executor, lambda s=steps: controller.core.counters.steps > s, 5.0)
+
+    states(5)
+    assert published == []  # nobody listens
+    echo = rclpy.create_node("echo", context=rclpy_context)
+    received: list[Any] = []
+    sub = echo.create_subscription(Float64MultiArray, "/controller_node/contour_error",
+                                   received.append, 100)
+    ros_executor.add_node(echo)
+    assert spin(ros_executor, lambda: contour_pub.get_subscription_count() > 0, 5.0)
+    spin(ros_executor, lambda: False, HEARD_CHECK_PERIOD_S)
+    states(5)
+    assert len(published) == 5
+    assert spin(ros_executor, lambda: len(received) == 5, 5.0)
+    echo.destroy_subscription(sub)
+    assert spin(ros_executor, lambda: contour_pub.get_subscription_count() == 0, 5.0)
+    spin(ros_executor, lambda: False, HEARD_CHECK_PERIOD_S)
+    states(5)
+    assert len(published) == 5

@@ -24,7 +24,7 @@ from contour_control.nodes.reference_table import (
     sample_trajectory,
 )
 from contour_control.params import load_bridge_file, load_config
-from contour_control.reference import as_row
+from contour_control.reference import Q1, as_row
 from contour_control.runs import run_one, trajectory_for
 from hardware_bridge.backends import make_backend
 from hardware_bridge.bridge import Bridge
@@ -598,7 +598,7 @@ def test_the_bridge_trips_on_the_first_state_beyond_the_following_bound(table) -
     seq.on_command(0.0, (0.0, 0.0))
     for _ in range(2000):
         ref = seq.runs.reference(seq.stamp_ns)
-        error = abs(ref.q1 - seq.sample.position_rad[0])
+        error = abs(ref[Q1] - seq.sample.position_rad[0])
         seq.on_command(0.0, (-80.0, 0.0))  # drives joint 1 away from the path
         if seq.tripped:
             break

@@ -107,6 +107,7 @@ def test_a_plant_pushed_off_the_path_trips_in_the_composed_loop(
     from rclpy.parameter import Parameter
 
     from contour_control.nodes.composed_node import ComposedNode
+    from contour_control.reference import sample_of
     from contour_control.schema import nest
 
     data = yaml.safe_load(SIM_1KHZ.read_text())
@@ -123,8 +124,8 @@ def test_a_plant_pushed_off_the_path_trips_in_the_composed_loop(
     apply = bridge.apply
 
     def recording_apply(t_s: float, ref: Any = None) -> tuple[float, float]:
-        tau = apply(t_s, ref)
-        cycles.append((bridge.last_sample, ref, tau))
+        tau = apply(t_s, ref)  # ref: the table's lookup buffer, read now
+        cycles.append((bridge.last_sample, None if ref is None else sample_of(ref), tau))
         return tau
 
     bridge.apply = recording_apply  # the loop thread looks it up every cycle

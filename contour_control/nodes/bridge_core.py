@@ -52,9 +52,10 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from contour_control.nodes.joint_input import HOLD_PLAN, NO_PLAN, RunTag
 from contour_control.nodes.reference_table import ReferenceTable
-from contour_control.reference import ReferenceSample
 from hardware_bridge.backends.base import JointSample
 from hardware_bridge.bridge import Bridge
 from hardware_bridge.config import PAUSE, RUN_ON
@@ -103,11 +104,12 @@ class Runs:
         self.latest = table
         return self.table is None or table.plan_id != self.table.plan_id
 
-    def reference(self, stamp_ns: int) -> ReferenceSample | None:
-        """The run's reference at a state's stamp, or None without a table."""
+    def reference(self, stamp_ns: int) -> np.ndarray | None:
+        """The run's reference row at a state's stamp (the table's lookup buffer), or None
+        without a table."""
         if self.table is None or self.tag is None:
             return None
-        return self.table.sample((stamp_ns - self.tag.t0_ns) * 1e-9)
+        return self.table.row((stamp_ns - self.tag.t0_ns) * 1e-9)
 
     def end_ns(self, hold_s: float) -> int | None:
         """The stamp at which the run's reference is over and ``hold_s`` has passed."""
@@ -155,8 +157,11 @@ class LockstepSequencer:
         self.hold_s = hold_s
         self.counters = SequencerCounters()
         self.sample: JointSample | None = None
+        self.stamp_ns = 0
+        """The stamp of :attr:`sample` [ns]: its simulated time."""
         self.paused = False
         self.commanded = False
+        self._end_ns: int | None = None
         self._t_offered = 0.0
         self._t_waiting_since = 0.0
         self._pace_origin: tuple[float, float] = (0.0, 0.0)
@@ -167,25 +172,20 @@ class LockstepSequencer:
     def tripped(self) -> bool:
         return self.bridge.fault is not None
 
-    @property
-    def stamp_ns(self) -> int:
-        assert self.sample is not None
-        return time_ns(self.sample.t)
-
     def start(self, now_s: float) -> JointSample:
         """The simulated arm back at its initial state and time 0 (every activation is the
         configured scenario, reproducible), enable, arm and start a run; returns the state
         at the start (to publish)."""
         self.bridge.backend.restart()
         self.bridge.backend.enable()
-        sample = self.bridge.read()
+        sample = self._read()
         self.bridge.safety.arm(sample.t)
-        self.sample = sample
         self._begin_run(now_s)
         return sample
 
     def _begin_run(self, now_s: float) -> None:
         self.runs.start(self.stamp_ns)
+        self._end_ns = self.runs.end_ns(self.hold_s)
         self.counters.runs += 1
         self.paused = False
         self._held = None
@@ -270,7 +270,7 @@ class LockstepSequencer:
             return None
         self._held = None
         self._t_offered = self._t_waiting_since = now_s
-        end = self.runs.end_ns(self.hold_s)
+        end = self._end_ns
         if self.at_end != RUN_ON and end is not None and self.stamp_ns >= end:
             return self._end_run(now_s)
         return sample
@@ -280,8 +280,7 @@ class LockstepSequencer:
             self.paused = True
             return None
         self.bridge.backend.restart()
-        self.sample = self.bridge.read()
-        self.bridge.safety.arm(self.sample.t)
+        self.bridge.safety.arm(self._read().t)
         self.commanded = False
         self._begin_run(now_s)
         return self.sample
@@ -289,9 +288,14 @@ class LockstepSequencer:
     def _advance(self, now_s: float) -> JointSample:
         assert self.sample is not None
         self.bridge.apply(self.sample.t, self.runs.reference(self.stamp_ns))
-        self.sample = self.bridge.read()
         self.counters.steps += 1
-        return self.sample
+        return self._read()
+
+    def _read(self) -> JointSample:
+        """The next state from the backend, kept with its stamp."""
+        self.sample = sample = self.bridge.read()
+        self.stamp_ns = time_ns(sample.t)
+        return sample
 
 
 class FreeRunSequencer:

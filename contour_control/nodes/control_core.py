@@ -36,7 +36,6 @@ from contour_control.jit import warm_up
 from contour_control.model.two_link import TwoLinkParams
 from contour_control.nodes.joint_input import HOLD_PLAN, NO_PLAN, RunTag
 from contour_control.nodes.reference_table import ReferenceTable, hold_table
-from contour_control.reference import ReferenceSample
 
 CONTOUR_FIELDS = ("contour_error_m", "contour_error_rate_mps", "error_x_m", "error_y_m")
 """Monitoring fields of ``~/contour_error``: eps (eq 40), d eps/dt, task errors P - P_d."""
@@ -67,7 +66,9 @@ class StepOutput:
     contour: tuple[float, float, float, float]
     tracking: tuple[float, float, float, float]
     adaptive: tuple[float, float]
-    reference: ReferenceSample
+    reference: np.ndarray
+    """The reference row the step followed (contour_control.reference layout): the
+    table's lookup buffer, valid until the next step looks up the same table."""
 
     @property
     def time_values(self) -> tuple[float, float]:
@@ -212,7 +213,7 @@ class ControlCore:
             self.t0_ns = stamp_ns
         self._integrate(stamp_ns)
         t = (stamp_ns - self.t0_ns) * 1e-9
-        row, ref = table.at(t)
+        row = table.row(t)
         c = self.controller
         try:
             tau1, tau2, rate = c.evaluate(t, q, dq, row)
@@ -228,7 +229,7 @@ class ControlCore:
         self._last_ns = stamp_ns
         self.counters.steps += 1
         self._step += 1
-        self._last_out = self._monitor(stamp_ns, t, (float(tau1), float(tau2)), q, dq, row, ref)
+        self._last_out = self._monitor(stamp_ns, t, (float(tau1), float(tau2)), q, dq, row)
         return self._last_out
 
     def _integrate(self, stamp_ns: int) -> None:
@@ -243,12 +244,12 @@ class ControlCore:
         self.controller.advance(self._rate, dt)
 
     def _monitor(self, stamp_ns: int, t: float, tau: tuple[float, float],
-                 q: tuple[float, float], dq: tuple[float, float], row: np.ndarray,
-                 ref: ReferenceSample) -> StepOutput:
+                 q: tuple[float, float], dq: tuple[float, float], row: np.ndarray
+                 ) -> StepOutput:
         values = monitor(self._arm, q[0], q[1], dq[0], dq[1], row)
         khat = self.controller.adaptive_estimate()
         return StepOutput(
             stamp_ns, self._step, t, tau, values[:4], values[4:],
             khat if khat is not None else (math.nan, math.nan),
-            ref,
+            row,
         )

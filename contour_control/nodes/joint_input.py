@@ -153,15 +153,15 @@ class JointStateMapper:
             return self._reject(reason)
         assert index is not None
         i, j = index
-        q = (float(position[i]), float(position[j]))
-        dq = (float(velocity[i]), float(velocity[j]))
-        if not all(math.isfinite(v) for v in (*q, *dq)):
+        q1, q2 = float(position[i]), float(position[j])
+        w1, w2 = float(velocity[i]), float(velocity[j])
+        isfinite = math.isfinite
+        if not (isfinite(q1) and isfinite(q2) and isfinite(w1) and isfinite(w2)):
             return self._reject("non-finite position or velocity")
-        if max(abs(q[0]), abs(q[1])) > MAX_POSITION_RAD or \
-                max(abs(dq[0]), abs(dq[1])) > MAX_SPEED_RAD_S:
+        if max(abs(q1), abs(q2)) > MAX_POSITION_RAD or max(abs(w1), abs(w2)) > MAX_SPEED_RAD_S:
             return self._reject("implausible position or velocity")
         self.counters.accepted += 1
-        return stamp_ns(sec, nanosec), q, dq
+        return stamp_ns(sec, nanosec), (q1, q2), (w1, w2)
 
     def reject(self, reason: str) -> None:
         """Count a state refused for ``reason`` after conversion (stale, out of order)."""

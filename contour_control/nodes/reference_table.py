@@ -111,7 +111,7 @@ def encode(samples: Sequence[ReferenceSample]) -> EncodedTable:
 
 
 class ReferenceTable:
-    """Decoded table with time lookup (:meth:`at`, :meth:`sample`).
+    """Decoded table with time lookup (:meth:`row`, :meth:`sample`).
 
     ``table`` is the (n, WIDTH) array of rows. ``plan_id`` identifies the table by its
     content (the first 12 hex digits of the SHA-1 of its data): the bridge names it in its
@@ -125,27 +125,23 @@ class ReferenceTable:
         n = len(self.table)
         self.period_s = float(self.table[1, 0] - self.t0) if n > 1 else math.inf
         self.duration_s = float(self.table[-1, 0] - self.t0)
-        self._cache: list[ReferenceSample | None] = [None] * n
         self._row = np.empty(WIDTH)
 
     def __len__(self) -> int:
         return len(self.table)
 
-    def at(self, t: float) -> tuple[np.ndarray, ReferenceSample]:
-        """The reference at time ``t`` [s] on the table's time base (see module docstring),
-        as a reference row and as a sample: the row is one buffer, overwritten by the next
-        lookup; the sample is a shared object for on-grid times (treat both as read-only)."""
-        k = lookup(self.table, t, self._row)
-        if k < 0:
-            return self._row, sample_of(self._row)
-        sample = self._cache[k]
-        if sample is None:
-            sample = self._cache[k] = sample_of(self._row)
-        return self._row, sample
+    def row(self, t: float) -> np.ndarray:
+        """The reference row at time ``t`` [s] on the table's time base (see the module
+        docstring): one buffer per table, overwritten by the next lookup (read it, or copy
+        it, before then; treat it as read-only). Allocates nothing: the control step's
+        lookup."""
+        lookup(self.table, t, self._row)
+        return self._row
 
     def sample(self, t: float) -> ReferenceSample:
-        """The reference at time ``t`` [s] as a sample (see :meth:`at`)."""
-        return self.at(t)[1]
+        """The reference at time ``t`` [s] as a new :class:`ReferenceSample` (for use
+        outside the control step)."""
+        return sample_of(self.row(t))
 
 
 def hold_table(arm: TwoLinkParams, q: tuple[float, float]) -> ReferenceTable:

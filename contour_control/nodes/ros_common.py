@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import signal
 import sys
+import time
 from array import array
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Generic, TypeVar
@@ -96,6 +97,37 @@ def watched_publisher(node: Node, msg_type: type, topic: str,
     return node.create_publisher(
         msg_type, topic, qos,
         event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+
+HEARD_CHECK_PERIOD_S = 0.1
+"""How often :class:`Heard` asks the graph whether a topic has subscribers [s of wall
+time]: a subscriber that appears is served within this time."""
+
+
+class Heard:
+    """Whether ``publisher`` has a matched subscription, asked of the ROS graph at most
+    every ``period_s`` [s] of ``clock`` (wall time) and remembered in between.
+
+    rclpy's ``get_subscription_count`` costs 1-3 us (docs/performance.md), which the
+    per-state paths that publish only while someone listens (the monitoring topics,
+    /clock) would otherwise pay at every step.
+    """
+
+    def __init__(self, publisher: Publisher, period_s: float = HEARD_CHECK_PERIOD_S,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.publisher = publisher
+        self.period_s = period_s
+        self._clock = clock
+        self._heard = False
+        self._next_check_s = -math.inf
+
+    def __call__(self) -> bool:
+        now = self._clock()
+        if now >= self._next_check_s:
+            self._heard = self.publisher.get_subscription_count() > 0
+            self._next_check_s = now + self.period_s
+        return self._heard
+
 
 _ROS_TYPES = {
     schema.DOUBLE: Parameter.Type.DOUBLE,
@@ -388,12 +420,13 @@ class MonitorPublishers:
         self.adaptive = publisher("~/adaptive_estimate", MONITOR_ADAPTIVE)
 
     def publish(self, out: StepOutput) -> None:
-        """One step's monitoring values, one message per topic that has a subscriber, each
-        led by the :data:`TIME_FIELDS` (the state's stamp and the step count)."""
-        when = out.time_values
-        self.contour.publish_if_heard((*when, *out.contour))
-        self.tracking.publish_if_heard((*when, *out.tracking))
-        self.adaptive.publish_if_heard((*when, *out.adaptive))
+        """One step's monitoring values, one message per topic that has a subscriber (see
+        :class:`Heard`), each led by the :data:`TIME_FIELDS` (the state's stamp and the step
+        count)."""
+        for topic, values in ((self.contour, out.contour), (self.tracking, out.tracking),
+                              (self.adaptive, out.adaptive)):
+            if topic.heard():
+                topic.publish((*out.time_values, *values))
 
 
 def multiarray(fields: Sequence[str], values: Sequence[float]) -> Float64MultiArray:
@@ -408,21 +441,17 @@ def multiarray(fields: Sequence[str], values: Sequence[float]) -> Float64MultiAr
 class RowPublisher:
     """Publishes one-row Float64MultiArrays of fixed fields from one message object, built
     once: a publish only sets ``data`` (rclpy serialises the message during ``publish``, so
-    reusing it is safe), which saves the per-message construction of the layout."""
+    reusing it is safe), which saves the per-message construction of the layout.
+    :attr:`heard` says whether anyone subscribes (:class:`Heard`)."""
 
     def __init__(self, publisher: Publisher, fields: Sequence[str]) -> None:
         self.publisher = publisher
+        self.heard = Heard(publisher)
         self.msg = multiarray(fields, [0.0] * len(fields))
 
     def publish(self, values: Sequence[float]) -> None:
         self.msg.data = array("d", values)
         self.publisher.publish(self.msg)
-
-    def publish_if_heard(self, values: Sequence[float]) -> None:
-        """Publish only while a subscription is matched (a monitoring topic nobody records
-        costs nothing)."""
-        if self.publisher.get_subscription_count():
-            self.publish(values)
 
 
 class CommandPublisher(RowPublisher):
