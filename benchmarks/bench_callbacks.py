@@ -1,0 +1,171 @@
+"""The Python work of one controller and one bridge callback, called directly (no DDS).
+
+    .venv/bin/python benchmarks/bench_callbacks.py [--steps 2000] [--batches 7] [--profile]
+        [--config config/simulation_1khz.yaml]
+
+Run by hand (no test asserts a duration). What bench_dds.py's chain does per loop besides
+rclpy's own work: planner_node, controller_node (``node.trigger: state``) and bridge_node
+(lockstep, unpaced, ``at_end: run_on``, as in bench_dds.py) are built in this process on
+one context and get the planner's table over DDS (localhost, own domain); then, with no
+executor spinning, the loop is closed by hand: the state the bridge published is handed to
+``ControllerNode._on_state`` (mapper, run tag, ``ControlCore.step``, tagged command,
+monitoring checks) and the command it published to ``BridgeNode._on_command`` (tag,
+sequencer, safety layer, plant step of ten RK4 sub-steps, state message). The two
+publishers of the loop are replaced by stubs that keep the message (rclpy's serialisation
+and DDS write are not in the figures; every other publisher is real and has no
+subscriber). Each callback is timed with ``time.perf_counter_ns`` around the call; a batch
+is ``--steps`` loops, and the figure per callback is the median over the loops of the
+batch with the lowest median (the VM's stalls land in some batches, not in the code).
+``--profile``: one more batch under cProfile, the top functions by own time per callback.
+
+The steps run past the 3 s table's end as bench_dds.py's do (the reference holds its
+last point); the old code can be measured beside the new by running this script with
+``PYTHONPATH`` pointing at another checkout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import pstats
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+class Kept:
+    """A publisher stand-in: keeps the last message published (rclpy would serialise it)."""
+
+    def __init__(self) -> None:
+        self.msg: Any = None
+
+    def publish(self, msg: Any) -> None:
+        self.msg = msg
+
+
+def build(config: Path) -> tuple[Any, Any, Any, Kept, Kept]:
+    """The three nodes on one context, the bridge active with its first state published;
+    returns (context, controller, bridge, states, commands)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from rclpy.parameter import Parameter
+
+    from contour_control.nodes.controller_node import ControllerNode
+    from contour_control.nodes.planner_node import PlannerNode
+    from hardware_bridge.bridge_node import BridgeNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    args = {"context": context, "cli_args": ["--ros-args", "--params-file", str(config)]}
+    planner = PlannerNode(**args)
+    controller = ControllerNode(**args, parameter_overrides=[
+        Parameter("node.trigger", value="state")])
+    bridge = BridgeNode(**args, parameter_overrides=[
+        Parameter("backend.sim.real_time_factor", value=0.0),
+        Parameter("backend.sim.at_end", value="run_on")])
+    executor = SingleThreadedExecutor(context=context)
+    for node in (planner, controller, bridge):
+        executor.add_node(node)
+    if bridge.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+        raise SystemExit(f"bridge_node did not configure: {bridge.configure_error}")
+    deadline = time.monotonic() + 10.0
+    while (not controller.core.tables or bridge.runs.latest is None) \
+            and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    if not controller.core.tables or bridge.runs.latest is None:
+        raise SystemExit("the planner's table did not reach both nodes within 10 s")
+    states, commands = Kept(), Kept()
+    bridge.state_pub = states
+    controller.commands.publisher = commands
+    if bridge.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+        raise SystemExit("bridge_node did not activate")
+    executor.remove_node(planner)
+    planner.destroy_node()
+    return context, controller, bridge, states, commands
+
+
+def batch(controller: Any, bridge: Any, states: Kept, commands: Kept,
+          steps: int) -> tuple[list[int], list[int]]:
+    """``steps`` loops closed by hand; the ns each controller and bridge callback took."""
+    on_state, on_command = controller._on_state, bridge._on_command
+    clock = time.perf_counter_ns
+    control_ns, bridge_ns = [0] * steps, [0] * steps
+    for k in range(steps):
+        t0 = clock()
+        on_state(states.msg)
+        t1 = clock()
+        on_command(commands.msg)
+        t2 = clock()
+        control_ns[k], bridge_ns[k] = t1 - t0, t2 - t1
+    if bridge.bridge.fault is not None:
+        raise SystemExit(f"the bridge tripped during the batch: {bridge.bridge.fault}")
+    return control_ns, bridge_ns
+
+
+def profile(controller: Any, bridge: Any, states: Kept, commands: Kept, steps: int) -> None:
+    """One batch under cProfile per callback: the top functions by own time."""
+    for name, first in (("controller_node._on_state", True),
+                        ("bridge_node._on_command", False)):
+        prof = cProfile.Profile()
+        for _ in range(steps):
+            if first:
+                prof.runcall(controller._on_state, states.msg)
+                bridge._on_command(commands.msg)
+            else:
+                controller._on_state(states.msg)
+                prof.runcall(bridge._on_command, commands.msg)
+        print(f"\n{name}, {steps} calls under cProfile (its overhead inflates every figure):")
+        pstats.Stats(prof).sort_stats("tottime").print_stats(14)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--batches", type=int, default=7)
+    parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--config", type=Path, default=REPO / "config" / "simulation_1khz.yaml")
+    args = parser.parse_args()
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if "ROS_DOMAIN_ID" not in os.environ:
+        picked = subprocess.run([sys.executable, str(REPO / "scripts" / "pick_ros_domain.py")],
+                                capture_output=True, text=True, check=True)
+        os.environ["ROS_DOMAIN_ID"] = picked.stdout.strip()
+    import rclpy
+
+    import contour_control
+
+    context, controller, bridge, states, commands = build(args.config)
+    try:
+        batch(controller, bridge, states, commands, args.steps)  # warm-up: kernels, caches
+        medians = []
+        for _ in range(args.batches):
+            control_ns, bridge_ns = batch(controller, bridge, states, commands, args.steps)
+            medians.append((statistics.median(control_ns), statistics.median(bridge_ns),
+                            statistics.quantiles(control_ns, n=100)[98],
+                            statistics.quantiles(bridge_ns, n=100)[98]))
+        print(f"{Path(contour_control.__file__).parent.parent}: {args.batches} batches of "
+              f"{args.steps} loops, load average {os.getloadavg()[0]:.2f}")
+        print("per call [us]              median (best batch)  p99 (that batch)  "
+              "medians of all batches")
+        for i, name in ((0, "controller_node._on_state"), (1, "bridge_node._on_command")):
+            best = min(medians, key=lambda m: m[i])
+            print(f"{name:27s} {best[i] / 1e3:8.1f}             {best[i + 2] / 1e3:8.1f}"
+                  f"          {', '.join(f'{m[i] / 1e3:.1f}' for m in medians)}")
+        if args.profile:
+            profile(controller, bridge, states, commands, args.steps)
+    finally:
+        controller.destroy_node()
+        bridge.destroy_node()
+        rclpy.shutdown(context=context)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
