@@ -30,11 +30,12 @@ import cProfile
 import os
 import pstats
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from ros_local import keep_dds_local
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -132,11 +133,7 @@ def main() -> int:
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--config", type=Path, default=REPO / "config" / "simulation_1khz.yaml")
     args = parser.parse_args()
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    if "ROS_DOMAIN_ID" not in os.environ:
-        picked = subprocess.run([sys.executable, str(REPO / "scripts" / "pick_ros_domain.py")],
-                                capture_output=True, text=True, check=True)
-        os.environ["ROS_DOMAIN_ID"] = picked.stdout.strip()
+    keep_dds_local()
     import rclpy
 
     import contour_control

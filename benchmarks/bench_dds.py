@@ -44,6 +44,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from ros_local import keep_dds_local
+
 from contour_control.shared import EXECUTORS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -227,11 +229,7 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--config", type=Path, default=REPO / "config" / "simulation_1khz.yaml")
     args = parser.parse_args()
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    if "ROS_DOMAIN_ID" not in os.environ:
-        picked = subprocess.run([sys.executable, str(REPO / "scripts" / "pick_ros_domain.py")],
-                                capture_output=True, text=True, check=True)
-        os.environ["ROS_DOMAIN_ID"] = picked.stdout.strip()
+    keep_dds_local()
     print(f"{args.seconds:g} s per setup, {args.repeats} rounds, ROS_DOMAIN_ID="
           f"{os.environ['ROS_DOMAIN_ID']}, load average {os.getloadavg()[0]:.2f}")
     setups = [(setup, kind) for kind in EXECUTORS for setup in ("bare", "chain")]

@@ -45,6 +45,22 @@ def _wait_matched(executor: Any, helpers: Any, pub: Any) -> None:
     assert helpers.spin_until(executor, lambda: pub.get_subscription_count() > 0, 5.0)
 
 
+def _controller_following_the_planner(context: Any, executor: Any, probe: Any,
+                                      helpers: Any) -> Any:
+    """A controller_node (the 1 kHz file) with the planner's table, matched to the probe's
+    states."""
+    from contour_control.nodes.controller_node import ControllerNode
+    from contour_control.nodes.planner_node import PlannerNode
+
+    controller = ControllerNode(**helpers.node_kwargs(context))
+    planner = PlannerNode(**helpers.node_kwargs(context))
+    executor.add_node(controller)
+    executor.add_node(planner)
+    assert helpers.spin_until(executor, lambda: controller.core.reference is not None, 10.0)
+    _wait_matched(executor, helpers, probe.state_pub)
+    return controller
+
+
 def test_controller_rejects_bad_states_and_waits_for_the_reference(
         rclpy_context: Any, ros_executor: Any, probe: Any, ros_helpers: Any) -> None:
     from contour_control.nodes.controller_node import ControllerNode
@@ -190,9 +206,7 @@ def test_controller_commands_reach_a_reliable_subscriber_tagged_with_the_state(
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64MultiArray
 
-    from contour_control.nodes.controller_node import ControllerNode
     from contour_control.nodes.joint_input import answered_stamp_ns
-    from contour_control.nodes.planner_node import PlannerNode
 
     spin = ros_helpers.spin_until
     reliable: list[Any] = []
@@ -202,12 +216,8 @@ def test_controller_commands_reach_a_reliable_subscriber_tagged_with_the_state(
     contour: list[Any] = []
     probe.create_subscription(Float64MultiArray, "/controller_node/contour_error",
                               contour.append, 100)
-    controller = ControllerNode(**ros_helpers.node_kwargs(rclpy_context))
-    planner = PlannerNode(**ros_helpers.node_kwargs(rclpy_context))
-    ros_executor.add_node(controller)
-    ros_executor.add_node(planner)
-    assert spin(ros_executor, lambda: controller.core.reference is not None, 10.0)
-    _wait_matched(ros_executor, ros_helpers, probe.state_pub)
+    controller = _controller_following_the_planner(rclpy_context, ros_executor, probe,
+                                                   ros_helpers)
     assert spin(ros_executor, lambda: controller.command_pub.get_subscription_count() >= 2, 5.0)
 
     for i, t in enumerate((0.0, 0.001, 0.001)):
@@ -310,17 +320,11 @@ def test_a_monitoring_subscriber_that_joins_or_leaves_is_seen_within_the_check_p
     import rclpy
     from std_msgs.msg import Float64MultiArray
 
-    from contour_control.nodes.controller_node import ControllerNode
-    from contour_control.nodes.planner_node import PlannerNode
     from contour_control.nodes.ros_common import HEARD_CHECK_PERIOD_S
 
     spin = ros_helpers.spin_until
-    controller = ControllerNode(**ros_helpers.node_kwargs(rclpy_context))
-    planner = PlannerNode(**ros_helpers.node_kwargs(rclpy_context))
-    ros_executor.add_node(controller)
-    ros_executor.add_node(planner)
-    assert spin(ros_executor, lambda: controller.core.reference is not None, 10.0)
-    _wait_matched(ros_executor, ros_helpers, probe.state_pub)
+    controller = _controller_following_the_planner(rclpy_context, ros_executor, probe,
+                                                   ros_helpers)
     published: list[Any] = []
     contour_pub = controller.monitor.contour.publisher
     publish = contour_pub.publish
