@@ -13,7 +13,8 @@ Two closed loops, run one after the other, alternating ``--repeats`` times, each
   (two joints, stamped, best effort keep-last 1 as the bridge's states), ``pong`` answers each
   with a ``std_msgs/Float64MultiArray`` tagged with the state's stamp (reliable keep-last 1
   as the controller's commands), and ``ping`` publishes the next state when the answer
-  arrives. Both reuse one message object: the least rclpy lets a Python loop do.
+  arrives (or after 50 ms without one: a lost sample; one state is in flight at a time).
+  Both reuse one message object: the least rclpy lets a Python loop do.
 - **chain**: planner_node, controller_node (``node.trigger: state``) and bridge_node in
   lockstep, unpaced (``backend.sim.real_time_factor: 0``, ``at_end: run_on``): each command
   is applied through the safety layer, the simulated plant advances one period (RK4
@@ -55,6 +56,7 @@ STEP_NS = 1_000_000
 
 PING_PONG = r'''
 import sys
+import time
 from array import array
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
@@ -74,9 +76,11 @@ if role == "ping":
     state.header.frame_id = "run=1 t0=0 plan=000000000000"
     pub = node.create_publisher(JointState, "/joint_states", best_effort)
     k = [0]
+    sent = [0.0]
 
     def send():
         k[0] += 1
+        sent[0] = time.monotonic()
         state.header.stamp.sec, state.header.stamp.nanosec = divmod(k[0] * 1_000_000,
                                                                     1_000_000_000)
         state.position = array("d", (0.3, 0.3))
@@ -86,7 +90,9 @@ if role == "ping":
 
     node.create_subscription(Float64MultiArray, "/effort_controller/commands",
                              lambda _m: send(), best_effort)
-    node.create_timer(0.05, lambda: send())  # restarts the loop if a state is lost
+    # restarts the loop after 50 ms without an answer (a lost state), as the bridge offers
+    # its state again only after a silence: one state in flight at a time
+    node.create_timer(0.05, lambda: send() if time.monotonic() - sent[0] > 0.05 else None)
 else:
     command = Float64MultiArray()
     command.layout.dim = [MultiArrayDimension(label="joint1,joint2", size=2, stride=2),
