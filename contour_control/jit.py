@@ -168,7 +168,7 @@ def warm_up() -> float:
     import numpy as np
 
     from contour_control.contour import monitor
-    from contour_control.control.factory import CONTROLLER, law, sampled_step
+    from contour_control.control.factory import CONTROLLER, law, sampled_step, table_step
     from contour_control.model.plant import PLANT, held_steps
     from contour_control.model.two_link import ARM_SIZE
     from contour_control.planning.trajectory import PIECE_WIDTH, plan_rows
@@ -188,6 +188,7 @@ def warm_up() -> float:
     held_steps(p, 0.0, 0, 1, 1e-4, 0.1, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     lookup(table, 0.5, row)
     monitor(arm, 0.1, 0.2, 0.0, 0.0, row)
+    table_step(g, z, arm, table, row, 0.5, 0.1, 0.2, 0.0, 0.0, True, 0.0, 0.0, 1e-3)
     geometry = np.array([1.0, 0.2, 0.2, 1.0, 0.05])  # duration, l1, l2, elbow, margin
     plan_rows(np.zeros((1, PIECE_WIDTH)), np.zeros(1), table, geometry, np.zeros(1),
               table[:1].copy())

@@ -268,24 +268,35 @@ def test_a_new_run_of_the_bridge_restarts_the_controller(config, table) -> None:
 
 
 @pytest.mark.parametrize("failure", [OverflowError("math range error"), math.inf])
-def test_a_failing_law_gives_zero_torque_not_an_exception(config, table, failure) -> None:
+def test_a_failing_law_gives_zero_torque_not_an_exception(config, table, failure,
+                                                          monkeypatch) -> None:
     """The inputs the fuzz found overflowing the law are refused before it now (bounds of
     the schema, the table and the states); if a law still raised (plain Python: x**p
-    overflows) or gave a non-finite torque, the node answers zero torque and counts it."""
+    overflows) or gave a non-finite torque, the node answers zero torque, counts it, still
+    reports the contour error and integrates nothing over the next interval."""
+    from contour_control.nodes import control_core
+
     _, decoded = table
     core = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
     core.set_reference(decoded)
-    law = core.controller
+    step = control_core.table_step
+    calls: list[bool] = []
 
     def failing(*args):
-        if isinstance(failure, Exception):
-            raise failure
-        return failure, 0.0, (0.0, 0.0)
+        calls.append(args[10])  # integrate
+        if len(calls) == 1:
+            if isinstance(failure, Exception):
+                raise failure
+            return (failure, *step(*args)[1:])
+        return step(*args)
 
-    law.evaluate = failing  # type: ignore[method-assign]
+    monkeypatch.setattr(control_core, "table_step", failing)
     out = core.step(0, (0.3, 0.3), (0.0, 0.0))
     assert out.tau == (0.0, 0.0)
     assert core.counters.law_failures + core.counters.non_finite_torque == 1
+    assert all(math.isfinite(v) for v in out.contour) and out.contour[0] != 0.0
+    core.step(ns(0.001), (0.3, 0.3), (0.0, 0.0))
+    assert calls == [False, False]  # no rate from the failed step
 
 
 def test_control_core_matches_the_controller_and_keeps_state_on_new_gains(config, table

@@ -5,7 +5,8 @@ whether the CCC layer is on, the model's Coriolis variant, every gain group and 
 controller's model arm. :func:`law` (continuous form: torque and state rate),
 :func:`constrain` (projection of the state) and :func:`sampled_step` (one sampled step) are
 the kernels every caller runs: the single run, the campaign batch, the nodes' ControlCore and
-the composed loop. :class:`Controller` is the Python handle: the gains vector and the state.
+the composed loop; :func:`table_step` is the nodes' step on a reference table, in one call.
+:class:`Controller` is the Python handle: the gains vector and the state.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contour_control.contour import monitor
 from contour_control.control.antsmc import (
     ANTSMC,
     ANTSMCGains,
@@ -46,6 +48,7 @@ from contour_control.model.two_link import (
     arm_at,
 )
 from contour_control.packing import Struct
+from contour_control.reference import lookup
 from contour_control.schema import param, scale_torque_gains
 
 JOINT_CONTROLLERS = ("pid", "ntsmc", "antsmc")
@@ -203,6 +206,27 @@ def sampled_step(
     return tau1, tau2
 
 
+@njit
+def table_step(
+    g: np.ndarray, z: np.ndarray, arm: np.ndarray, table: np.ndarray, row: np.ndarray,
+    t: float, q1: float, q2: float, w1: float, w2: float, integrate: bool, dz1: float,
+    dz2: float, dt: float,
+) -> tuple[float, ...]:
+    """One control step of a node, in one call: with ``integrate``, the state ``z`` first
+    advanced over the interval ``dt`` [s] since the last step with that step's rate
+    (dz1, dz2) (:func:`advance`); then the reference at ``t`` [s] looked up in ``table`` into
+    ``row`` (``reference.lookup``), :func:`law` at joint state (q, dq), and the monitoring
+    values of the arm ``arm`` against that row (``contour.monitor``). Returns (tau1, tau2,
+    dz1, dz2) [N m, state rate] followed by the monitoring values. The same kernels as
+    :func:`sampled_step`'s, so a node's steps equal a sampled run's."""
+    if integrate:
+        advance(g, z, dz1, dz2, dt)
+    lookup(table, t, row)
+    tau1, tau2, rate1, rate2 = law(g, z[0], z[1], t, q1, q2, w1, w2, row)
+    m = monitor(arm, q1, q2, w1, w2, row)
+    return (tau1, tau2, rate1, rate2, *m)
+
+
 class Controller:
     """One controller: its gains vector (the parameters, replaced as a whole by
     :meth:`set_gains`) and its internal state (the integral or K-hat, two floats).
@@ -256,12 +280,6 @@ class Controller:
         z1, z2 = (self.z[0], self.z[1]) if z is None else (*z, 0.0, 0.0)[:2]
         tau1, tau2, dz1, dz2 = law(self.gains, z1, z2, t, q[0], q[1], dq[0], dq[1], ref)
         return tau1, tau2, (dz1, dz2)[:self.state_size]
-
-    def advance(self, rate: tuple[float, ...], dt: float) -> None:
-        """The internal state advanced by forward Euler with ``rate`` (the dz/dt of
-        :meth:`evaluate`; empty for NTSMC, which has no state) over ``dt`` [s], projected."""
-        if rate:
-            advance(self.gains, self.z, rate[0], rate[1], dt)
 
     def adaptive_estimate(self) -> Vec2 | None:
         """K-hat [N m], or None for non-adaptive controllers."""

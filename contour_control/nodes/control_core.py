@@ -31,7 +31,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from contour_control.contour import monitor
-from contour_control.control.factory import Controller, ControllerConfig, make_controller
+from contour_control.control.factory import (
+    Controller,
+    ControllerConfig,
+    make_controller,
+    table_step,
+)
 from contour_control.jit import warm_up
 from contour_control.model.two_link import TwoLinkParams
 from contour_control.nodes.joint_input import HOLD_PLAN, NO_PLAN, RunTag
@@ -129,7 +134,9 @@ class ControlCore:
         self.counters = CoreCounters()
         self._last_ns: int | None = None
         self._last_out: StepOutput | None = None
-        self._rate: tuple[float, ...] = ()
+        self._rate: tuple[float, float] | None = None
+        """The last step's state rate, integrated over the next interval (None: nothing to
+        integrate: no state, a failed law, a new run)."""
         self._step = 0
         self._hold: ReferenceTable | None = None
 
@@ -166,7 +173,7 @@ class ControlCore:
         self.t0_ns = None if run is None else run.t0_ns
         self._last_ns = None
         self._last_out = None
-        self._rate = ()
+        self._rate = None
         self._step = 0
         self._hold = None
 
@@ -211,45 +218,43 @@ class ControlCore:
             return None
         if self.t0_ns is None:
             self.t0_ns = stamp_ns
-        self._integrate(stamp_ns)
+        dt = self._interval(stamp_ns)
+        rate = self._rate or (0.0, 0.0)
         t = (stamp_ns - self.t0_ns) * 1e-9
-        row = table.row(t)
         c = self.controller
-        try:
-            tau1, tau2, rate = c.evaluate(t, q, dq, row)
+        q1, q2 = q
+        w1, w2 = dq
+        try:  # the interval integrated, the reference looked up, the law, the monitoring
+            out = table_step(c.gains, c.z, self._arm, table.table, table.buffer, t, q1, q2,
+                             w1, w2, self._rate is not None, rate[0], rate[1], dt)
+            tau1, tau2, values = out[0], out[1], out[4:]
+            self._rate = (out[2], out[3]) if c.state_size else None
         except LAW_FAILURES:
             self.counters.law_failures += 1
             tau1 = tau2 = 0.0
-            rate = ()
+            values = monitor(self._arm, q1, q2, w1, w2, table.row(t))
+            self._rate = None
         if not (math.isfinite(tau1) and math.isfinite(tau2)):
             self.counters.non_finite_torque += 1
             tau1 = tau2 = 0.0
-            rate = ()
-        self._rate = rate
+            self._rate = None
         self._last_ns = stamp_ns
         self.counters.steps += 1
         self._step += 1
-        self._last_out = self._monitor(stamp_ns, t, (float(tau1), float(tau2)), q, dq, row)
+        khat = c.adaptive_estimate()
+        self._last_out = StepOutput(
+            stamp_ns, self._step, t, (float(tau1), float(tau2)), values[:4], values[4:],
+            khat if khat is not None else (math.nan, math.nan), table.buffer)
         return self._last_out
 
-    def _integrate(self, stamp_ns: int) -> None:
-        """Advance the internal state over the interval since the last step (forward Euler
-        with that step's rate, then the controller's projection)."""
-        if self._last_ns is None or not self._rate:
-            return
+    def _interval(self, stamp_ns: int) -> float:
+        """The interval [s] since the last step, over which its rate is integrated (forward
+        Euler, then the controller's projection), clamped to (0, ``max_dt_s``] (counted);
+        0 when there is nothing to integrate."""
+        if self._last_ns is None or self._rate is None:
+            return 0.0
         dt = (stamp_ns - self._last_ns) / 1e9
         if not 0.0 < dt <= self.max_dt_s:
             self.counters.dt_clamped += 1
             dt = min(max(dt, 0.0), self.max_dt_s)
-        self.controller.advance(self._rate, dt)
-
-    def _monitor(self, stamp_ns: int, t: float, tau: tuple[float, float],
-                 q: tuple[float, float], dq: tuple[float, float], row: np.ndarray
-                 ) -> StepOutput:
-        values = monitor(self._arm, q[0], q[1], dq[0], dq[1], row)
-        khat = self.controller.adaptive_estimate()
-        return StepOutput(
-            stamp_ns, self._step, t, tau, values[:4], values[4:],
-            khat if khat is not None else (math.nan, math.nan),
-            row,
-        )
+        return dt

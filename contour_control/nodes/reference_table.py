@@ -125,7 +125,8 @@ class ReferenceTable:
         n = len(self.table)
         self.period_s = float(self.table[1, 0] - self.t0) if n > 1 else math.inf
         self.duration_s = float(self.table[-1, 0] - self.t0)
-        self._row = np.empty(WIDTH)
+        self.buffer = np.empty(WIDTH)
+        """The one row every lookup writes into (:meth:`row`, ``factory.table_step``)."""
 
     def __len__(self) -> int:
         return len(self.table)
@@ -135,8 +136,8 @@ class ReferenceTable:
         docstring): one buffer per table, overwritten by the next lookup (read it, or copy
         it, before then; treat it as read-only). Allocates nothing: the control step's
         lookup."""
-        lookup(self.table, t, self._row)
-        return self._row
+        lookup(self.table, t, self.buffer)
+        return self.buffer
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at time ``t`` [s] as a new :class:`ReferenceSample` (for use
