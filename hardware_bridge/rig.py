@@ -93,16 +93,20 @@ class SimulatedRig:
     def step(self) -> None:
         """Advance one control cycle with the torque held (zero-order hold)."""
         tau1, tau2 = self._actuator()
-        self.applied_nm = self.plant.applied_torque(tau1, tau2) if self.enabled else (0.0, 0.0)
         n = self.sim.substeps
+        applied = (0.0, 0.0)
         if not self.enabled and self.sim.brake_when_disabled:
             self.x = (self.x[0], self.x[1], 0.0, 0.0)
         else:
             fc, fv = self.sim.friction_coulomb_nm, self.sim.friction_viscous_nm_s_per_rad
             x = self.x
-            self.x = held_steps(self.plant.vector, self._t0, (self.cycle - self._c0) * n, n,
-                                self.h_s, x[0], x[1], x[2], x[3], tau1, tau2, fc[0], fc[1],
-                                fv[0], fv[1])
+            q1, q2, w1, w2, a1, a2 = held_steps(
+                self.plant.vector, self._t0, (self.cycle - self._c0) * n, n, self.h_s, x[0],
+                x[1], x[2], x[3], tau1, tau2, fc[0], fc[1], fv[0], fv[1])
+            self.x = (q1, q2, w1, w2)
+            if self.enabled:
+                applied = (a1, a2)
+        self.applied_nm = applied
         self.cycle += 1
         if self.sim.quantize_encoder:
             c = self.counts()

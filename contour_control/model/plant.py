@@ -218,11 +218,12 @@ def _sign(v: float) -> float:
 def held_steps(
     p: np.ndarray, t0: float, k0: int, n: int, h: float, q1: float, q2: float, w1: float,
     w2: float, tau1: float, tau2: float, fc1: float, fc2: float, fv1: float, fv2: float,
-) -> tuple[float, float, float, float]:
+) -> tuple[float, float, float, float, float, float]:
     """``n`` RK4 steps of length h from sub-step ``k0`` (time t0 + k0 h) with the torque
-    held, as the simulated rig advances one control period. Drive friction (Coulomb fc,
-    viscous fv per joint; zero for none) is subtracted from the torque with the velocity at
-    the start of each sub-step, and held over it."""
+    held, as the simulated rig advances one control period: the new (q1, q2, dq1, dq2) and
+    the torque the actuators hold over the period (:func:`applied_torque` of the command)
+    [N m]. Drive friction (Coulomb fc, viscous fv per joint; zero for none) is subtracted
+    from the torque with the velocity at the start of each sub-step, and held over it."""
     friction = fc1 != 0.0 or fc2 != 0.0 or fv1 != 0.0 or fv2 != 0.0
     for j in range(n):
         u1 = tau1
@@ -231,4 +232,5 @@ def held_steps(
             u1 -= fc1 * _sign(w1) + fv1 * w1
             u2 -= fc2 * _sign(w2) + fv2 * w2
         q1, q2, w1, w2 = rk4_step(p, t0 + (k0 + j) * h, q1, q2, w1, w2, u1, u2, h)
-    return q1, q2, w1, w2
+    a1, a2 = applied_torque(p, tau1, tau2)
+    return q1, q2, w1, w2, a1, a2
