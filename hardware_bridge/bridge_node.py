@@ -71,9 +71,13 @@ class BridgeNode(LifecycleNode):
         self.joint_names = tuple(self.params["arm"].joint_names)
         self._state_msg = JointState()
         self._state_msg.name = list(self.joint_names)
-        for field in ("position", "velocity", "effort"):  # refilled in place, per state
-            setattr(self._state_msg, field, array("d", (0.0, 0.0)))
-        self._stamp = self._state_msg.header.stamp
+        msg = self._state_msg
+        for field in ("position", "velocity", "effort"):
+            setattr(msg, field, array("d", (0.0, 0.0)))  # the setter keeps a copy
+        self._arrays = (msg.position, msg.velocity, msg.effort)
+        """The state message's own position, velocity and effort arrays, refilled in place
+        per state."""
+        self._stamp = msg.header.stamp
         self._clock_msg = Clock()
         self._clock_heard: rc.Heard | None = None
         self._tag: RunTag | None = None
@@ -120,7 +124,9 @@ class BridgeNode(LifecycleNode):
         self.state_pub = self.create_lifecycle_publisher(JointState, "/joint_states",
                                                          rc.CONTROL_QOS)
         self.clock_pub = self.create_lifecycle_publisher(Clock, "/clock", rc.CLOCK_QOS)
-        self._clock_heard = rc.Heard(self.clock_pub)  # nodes with use_sim_time
+        self._clock_heard = (rc.Heard(self.clock_pub)  # for nodes with use_sim_time
+                             if config.mode == "lockstep" and self.settings.publish_clock
+                             else None)
         self.get_logger().info(
             f"configured: {config.backend_type} backend, {config.mode}, "
             f"{config.rate_hz:g} Hz, watchdog {watchdog_s(config)} s")
@@ -329,16 +335,16 @@ class BridgeNode(LifecycleNode):
         msg = self._state_msg  # one message, refilled in place (rclpy serialises on publish)
         stamp = self._stamp
         stamp.sec, stamp.nanosec = divmod(self.sequencer.stamp_ns, 1_000_000_000)
-        if (self._clock_heard is not None and self.config.mode == "lockstep"
-                and self.settings.publish_clock and self._clock_heard()):
+        if self._clock_heard is not None and self._clock_heard():
             self._clock_msg.clock = stamp
             self.clock_pub.publish(self._clock_msg)
         tag = self.runs.tag
         if tag is not self._tag:  # the label is formatted once per run
             self._tag, msg.header.frame_id = tag, tag.label()
-        msg.position[0], msg.position[1] = sample.position_rad
-        msg.velocity[0], msg.velocity[1] = sample.velocity_rad_s
-        msg.effort[0], msg.effort[1] = sample.effort_nm
+        position, velocity, effort = self._arrays
+        position[0], position[1] = sample.position_rad
+        velocity[0], velocity[1] = sample.velocity_rad_s
+        effort[0], effort[1] = sample.effort_nm
         self.state_pub.publish(msg)
         self.max_publish_s = max(self.max_publish_s, time.monotonic() - t_start)
 
