@@ -69,9 +69,8 @@ class BridgeNode(LifecycleNode):
         self.sequencer: LockstepSequencer | FreeRunSequencer | None = None
         self.runs = Runs()
         self.joint_names = tuple(self.params["arm"].joint_names)
-        self._state_msg = JointState()
-        self._state_msg.name = list(self.joint_names)
-        msg = self._state_msg
+        self._state_msg = msg = JointState()
+        msg.name = list(self.joint_names)
         for field in ("position", "velocity", "effort"):
             setattr(msg, field, array("d", (0.0, 0.0)))  # the setter keeps a copy
         self._arrays = (msg.position, msg.velocity, msg.effort)

@@ -280,23 +280,26 @@ def test_a_failing_law_gives_zero_torque_not_an_exception(config, table, failure
     core = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
     core.set_reference(decoded)
     step = control_core.table_step
-    calls: list[bool] = []
+    integrated: list[bool] = []
 
-    def failing(*args):
-        calls.append(args[10])  # integrate
-        if len(calls) == 1:
+    def second_fails(g, z, arm, table, row, t, q1, q2, w1, w2, integrate, dz1, dz2, dt):
+        args = (g, z, arm, table, row, t, q1, q2, w1, w2, integrate, dz1, dz2, dt)
+        integrated.append(integrate)
+        if len(integrated) == 2:
             if isinstance(failure, Exception):
                 raise failure
             return (failure, *step(*args)[1:])
         return step(*args)
 
-    monkeypatch.setattr(control_core, "table_step", failing)
-    out = core.step(0, (0.3, 0.3), (0.0, 0.0))
+    monkeypatch.setattr(control_core, "table_step", second_fails)
+    core.step(0, (0.3, 0.3), (0.0, 0.0))
+    out = core.step(ns(0.001), (0.3, 0.3), (0.0, 0.0))
     assert out.tau == (0.0, 0.0)
     assert core.counters.law_failures + core.counters.non_finite_torque == 1
     assert all(math.isfinite(v) for v in out.contour) and out.contour[0] != 0.0
-    core.step(ns(0.001), (0.3, 0.3), (0.0, 0.0))
-    assert calls == [False, False]  # no rate from the failed step
+    core.step(ns(0.002), (0.3, 0.3), (0.0, 0.0))
+    # the step before the failure left a rate to integrate; the failed one leaves none
+    assert integrated == [False, True, False]
 
 
 def test_control_core_matches_the_controller_and_keeps_state_on_new_gains(config, table
