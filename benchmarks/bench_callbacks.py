@@ -1,7 +1,7 @@
 """The Python work of one controller and one bridge callback, called directly (no DDS).
 
     .venv/bin/python benchmarks/bench_callbacks.py [--steps 2000] [--batches 7] [--profile]
-        [--config config/simulation_1khz.yaml]
+        [--cold] [--config config/simulation_1khz.yaml]
 
 Run by hand (no test asserts a duration). What bench_dds.py's chain does per loop besides
 rclpy's own work: planner_node, controller_node (``node.trigger: state``) and bridge_node
@@ -17,6 +17,10 @@ subscriber). Each callback is timed with ``time.perf_counter_ns`` around the cal
 is ``--steps`` loops, and the figure per callback is the median over the loops of the
 batch with the lowest median (the VM's stalls land in some batches, not in the code).
 ``--profile``: one more batch under cProfile, the top functions by own time per callback.
+``--cold``: before each callback, untimed, other data is run through the CPU's caches, as
+the other process, the executor and DDS's threads do between two messages of the DDS loop
+(:func:`cache_thrasher`); called back to back, the callbacks' code and data stay cached and
+cost a third to a half of what they cost in the chain.
 
 The steps run past the 3 s table's end as bench_dds.py's do (the reference holds its
 last point); the old code can be measured beside the new by running this script with
@@ -32,6 +36,7 @@ import pstats
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -92,19 +97,41 @@ def build(config: Path) -> tuple[Any, Any, Any, Kept, Kept]:
     return context, controller, bridge, states, commands
 
 
-def batch(controller: Any, bridge: Any, states: Kept, commands: Kept,
-          steps: int) -> tuple[list[int], list[int]]:
-    """``steps`` loops closed by hand; the ns each controller and bridge callback took."""
+def cache_thrasher() -> Callable[[], None]:
+    """What runs between two DDS messages, roughly: something else's data through the CPU's
+    caches (16 MB of floats summed, a list of 20000 dicts walked), untimed."""
+    import numpy as np
+
+    block = np.ones(2_000_000)
+    records = [{"k": i, "v": float(i)} for i in range(20_000)]
+
+    def thrash() -> None:
+        block.sum()
+        for r in records:
+            r["v"] += 1.0
+
+    return thrash
+
+
+def batch(controller: Any, bridge: Any, states: Kept, commands: Kept, steps: int,
+          between: Callable[[], None] | None = None) -> tuple[list[int], list[int]]:
+    """``steps`` loops closed by hand; the ns each controller and bridge callback took
+    (``between``, if given, runs untimed before each callback)."""
     on_state, on_command = controller._on_state, bridge._on_command
     clock = time.perf_counter_ns
     control_ns, bridge_ns = [0] * steps, [0] * steps
     for k in range(steps):
+        if between is not None:
+            between()
         t0 = clock()
         on_state(states.msg)
         t1 = clock()
-        on_command(commands.msg)
+        if between is not None:
+            between()
         t2 = clock()
-        control_ns[k], bridge_ns[k] = t1 - t0, t2 - t1
+        on_command(commands.msg)
+        t3 = clock()
+        control_ns[k], bridge_ns[k] = t1 - t0, t3 - t2
     if bridge.bridge.fault is not None:
         raise SystemExit(f"the bridge tripped during the batch: {bridge.bridge.fault}")
     return control_ns, bridge_ns
@@ -131,6 +158,8 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--batches", type=int, default=7)
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--cold", action="store_true",
+                        help="thrash the CPU's caches before each callback (cache_thrasher)")
     parser.add_argument("--config", type=Path, default=REPO / "config" / "simulation_1khz.yaml")
     args = parser.parse_args()
     keep_dds_local()
@@ -141,14 +170,17 @@ def main() -> int:
     context, controller, bridge, states, commands = build(args.config)
     try:
         batch(controller, bridge, states, commands, args.steps)  # warm-up: kernels, caches
+        between = cache_thrasher() if args.cold else None
         medians = []
         for _ in range(args.batches):
-            control_ns, bridge_ns = batch(controller, bridge, states, commands, args.steps)
+            control_ns, bridge_ns = batch(controller, bridge, states, commands, args.steps,
+                                          between)
             medians.append((statistics.median(control_ns), statistics.median(bridge_ns),
                             statistics.quantiles(control_ns, n=100)[98],
                             statistics.quantiles(bridge_ns, n=100)[98]))
         print(f"{Path(contour_control.__file__).parent.parent}: {args.batches} batches of "
-              f"{args.steps} loops, load average {os.getloadavg()[0]:.2f}")
+              f"{args.steps} loops{', caches thrashed before each call' if args.cold else ''}"
+              f", load average {os.getloadavg()[0]:.2f}")
         print("per call [us]              median (best batch)  p99 (that batch)  "
               "medians of all batches")
         for i, name in ((0, "controller_node._on_state"), (1, "bridge_node._on_command")):

@@ -1,13 +1,18 @@
 """What the controller and the bridge add to a bare rclpy ping-pong over DDS, in one run.
 
-    scripts/setup-env.sh && .venv/bin/python benchmarks/bench_dds.py [--seconds 3]
-        [--config config/simulation_1khz.yaml] [--repeats 5]
+    scripts/setup-env.sh && .venv/bin/python benchmarks/bench_dds.py [--seconds 1]
+        [--config config/simulation_1khz.yaml] [--repeats 7]
 
 Run by hand (no test asserts a latency). Discovery stays on localhost; without
 ROS_DOMAIN_ID a free domain is picked (scripts/pick_ros_domain.py).
 
 Two closed loops, run one after the other, alternating ``--repeats`` times, each measured for
-``--seconds`` after one second of settling, by the same passive probe in this process:
+``--seconds`` after one second of settling, by the same passive probe in this process. The
+probe runs no executor: every :data:`PROBE_POLL_S` it takes what its two readers hold,
+serialised (rclpy's ``raw`` take), and decodes it only after the window, so it costs the
+loop's vCPUs little more than DDS's own delivery (an earlier version took every sample
+through a SingleThreadedExecutor as it came: on the 2-vCPU VM that probe used more CPU per
+loop than both loop processes together, which slowed bare and chain alike):
 
 - **bare**: two processes of plain rclpy. ``ping`` publishes a ``sensor_msgs/JointState``
   (two joints, stamped, best effort keep-last 1 as the bridge's states), ``pong`` answers each
@@ -44,6 +49,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ros_local import keep_dds_local
 
@@ -51,6 +57,12 @@ from contour_control.shared import EXECUTORS
 
 REPO = Path(__file__).resolve().parents[1]
 SETTLE_S = 1.0
+PROBE_POLL_S = 0.005
+"""The probe takes what its readers hold every this many seconds [s]."""
+PROBE_DEPTH = 1000
+"""History depth of the probe's readers: more samples than a loop publishes between two
+polls."""
+PROBE = "probe"
 STEP_NS = 1_000_000
 """Stamp step of one round trip in both loops (the chain's file runs at 1 kHz) [ns]."""
 
@@ -166,12 +178,20 @@ def _processes(setup: str, executor: str, config: Path) -> list[subprocess.Popen
     ]
 
 
+def _take_all(subscription: Any, into: list[tuple[int, bytes]]) -> None:
+    """Take every sample waiting in ``subscription``'s reader, serialised, with its DDS
+    source timestamp [ns] (as rclpy's executors take them, without their wait set)."""
+    with subscription.handle:
+        while (taken := subscription.handle.take_message(subscription.msg_type, True)):
+            into.append((taken[1]["source_timestamp"], taken[0]))
+
+
 def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
     """Run one setup with ``executor`` in its processes; the probe's figures over
     ``seconds`` after settling."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
@@ -180,36 +200,31 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
     procs = _processes(setup, executor, config)
     rclpy.init()
     node = rclpy.create_node("bench_probe")
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
-    states: list[tuple[float, int]] = []
-    commands: list[tuple[float, int | None]] = []
-    # each sample's DDS source timestamp: when its writer published it (one system clock on
-    # this machine), so the figures do not include the probe's own delivery and scheduling
-    node.create_subscription(
-        JointState, "/joint_states",
-        lambda m, info: states.append((info["source_timestamp"] * 1e-9, stamp_ns(
-            m.header.stamp.sec, m.header.stamp.nanosec))), qos)
-    node.create_subscription(
-        Float64MultiArray, "/effort_controller/commands",
-        lambda m, info: commands.append((info["source_timestamp"] * 1e-9, answered_stamp_ns(
-            [d.label for d in m.layout.dim]))), qos)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    qos = QoSProfile(depth=PROBE_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT)
+    subscriptions = [node.create_subscription(kind, topic, lambda _m: None, qos, raw=True)
+                     for kind, topic in ((JointState, "/joint_states"),
+                                         (Float64MultiArray, "/effort_controller/commands"))]
+    raw: tuple[list[tuple[int, bytes]], ...] = ([], [])
+
+    def poll_until(t_end: float) -> None:
+        while time.monotonic() < t_end:
+            for subscription, into in zip(subscriptions, raw):
+                _take_all(subscription, into)
+            time.sleep(PROBE_POLL_S)
+
     try:
         deadline = time.monotonic() + 60.0
-        while len(commands) < 100 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
-        t_end = time.monotonic() + SETTLE_S
-        while time.monotonic() < t_end:
-            executor.spin_once(timeout_sec=0.01)
-        states.clear()
-        commands.clear()
+        while len(raw[1]) < 100 and time.monotonic() < deadline:
+            poll_until(time.monotonic() + 0.05)
+        poll_until(time.monotonic() + SETTLE_S)
         cpu0 = {_name(p): _cpu_s(p.pid) for p in procs}
-        t0 = time.monotonic()
-        while time.monotonic() < t0 + seconds:
-            executor.spin_once(timeout_sec=0.01)
+        cpu0[PROBE] = _cpu_s(os.getpid())
+        start_ns, t0 = time.time_ns(), time.monotonic()
+        poll_until(t0 + seconds)
+        end_ns, window = time.time_ns(), time.monotonic() - t0
         cpu = {_name(p): _cpu_s(p.pid) - cpu0[_name(p)] for p in procs}
-        window = time.monotonic() - t0
+        cpu[PROBE] = _cpu_s(os.getpid()) - cpu0[PROBE]
+        poll_until(time.monotonic() + 2 * PROBE_POLL_S)  # what was published by end_ns
     finally:
         for p in procs:
             p.send_signal(signal.SIGINT)
@@ -221,18 +236,25 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
         node.destroy_node()
         rclpy.shutdown()
     seen: dict[int, float] = {}
-    for t, ns in states:
-        seen.setdefault(ns, t)  # first receipt (a lockstep resend repeats a stamp)
-    answer = [t - seen[tag] for t, tag in commands if tag in seen]
-    # from each state to the next step's (both loops step 1 ms of stamp per round trip)
+    for t, data in raw[0]:
+        if start_ns <= t <= end_ns:
+            stamp = deserialize_message(data, JointState).header.stamp
+            # the first receipt (a lockstep resend repeats a stamp)
+            seen.setdefault(stamp_ns(stamp.sec, stamp.nanosec), t * 1e-9)
+    if not seen or len(seen) != (max(seen) - min(seen)) // STEP_NS + 1:
+        # both loops step 1 ms of stamp per round trip: a gap is a sample the probe lost
+        raise SystemExit(f"{setup} {executor}: the probe lost states in the window")
+    tags = ((t, answered_stamp_ns([d.label for d in deserialize_message(
+        data, Float64MultiArray).layout.dim])) for t, data in raw[1] if start_ns <= t <= end_ns)
+    answer = [t * 1e-9 - seen[tag] for t, tag in tags if tag in seen]
     round_trip = [seen[ns + STEP_NS] - t for ns, t in seen.items() if ns + STEP_NS in seen]
     return Figures(answer, round_trip, window, cpu)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=3.0)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=1.0)
+    parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--config", type=Path, default=REPO / "config" / "simulation_1khz.yaml")
     args = parser.parse_args()
     keep_dds_local()
