@@ -169,7 +169,7 @@ class SafetyLayer:
                     e = errors[4 + i]  # q - q_d
                     if abs(e) > cfg.following_error_rad[i]:
                         self.counters.following_error_trips += 1
-                        self.trip(f"following error: joint {i + 1} {-e:.4f} rad "
+                        self.trip(f"following error: joint {i + 1} q - q_d = {e:.4f} rad "
                                   f"(bound {cfg.following_error_rad[i]})")
                         return ZERO
                 eps = errors[0]

@@ -266,7 +266,10 @@ def test_following_error_trips_to_zero_torque():
         assert run_hold(br, 3, ref=ref)[-1] == (1.0, 0.5)
         assert run_hold(br, 1, ref=far)[-1] == (0.0, 0.0)
         assert br.safety.counters.following_error_trips == 1
-        assert "following error: joint 1" in br.fault
+        # signed as the controller's ~/tracking_error reports it: e = q - q_d (eq 10)
+        q1 = br.last_sample.position_rad[0]
+        assert f"following error: joint 1 q - q_d = {q1 - 0.06:.4f} rad" in br.fault
+        assert q1 - 0.06 < 0.0
         assert not br.backend.enabled and br.backend.rig.command_nm == (0.0, 0.0)
 
 

@@ -66,7 +66,8 @@ def _beyond(config: Any, q: Any, ref: Any) -> bool:
             or abs(eps) > config.safety.contour_error_m)
 
 
-FAULT = re.compile(r"(following error: joint \d (-?[0-9.]+) rad|contour error (-?[0-9.]+) m)"
+FAULT = re.compile(r"(following error: joint \d q - q_d = (-?[0-9.]+) rad|contour error "
+                   r"(-?[0-9.]+) m)"
                    r" \(bound ([0-9.]+)\)")
 
 
