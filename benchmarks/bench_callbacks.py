@@ -20,7 +20,7 @@ batch with the lowest median (the VM's stalls land in some batches, not in the c
 ``--cold``: before each callback, untimed, other data is run through the CPU's caches, as
 the other process, the executor and DDS's threads do between two messages of the DDS loop
 (:func:`cache_thrasher`); called back to back, the callbacks' code and data stay cached and
-cost a third to a half of what they cost in the chain.
+cost a fifth to a third of what they cost timed inside the DDS chain (docs/performance.md).
 
 The steps run past the 3 s table's end as bench_dds.py's do (the reference holds its
 last point); the old code can be measured beside the new by running this script with
@@ -99,7 +99,8 @@ def build(config: Path) -> tuple[Any, Any, Any, Kept, Kept]:
 
 def cache_thrasher() -> Callable[[], None]:
     """What runs between two DDS messages, roughly: something else's data through the CPU's
-    caches (16 MB of floats summed, a list of 20000 dicts walked), untimed."""
+    caches (16 MB of floats summed, a value in each of a list of 20000 dicts updated),
+    untimed."""
     import numpy as np
 
     block = np.ones(2_000_000)
