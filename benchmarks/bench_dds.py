@@ -244,8 +244,8 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
     if not seen or len(seen) != (max(seen) - min(seen)) // STEP_NS + 1:
         # both loops step 1 ms of stamp per round trip: a gap is a sample the probe lost
         raise SystemExit(f"{setup} {executor}: the probe lost states in the window")
-    tags = ((t, answered_stamp_ns([d.label for d in deserialize_message(
-        data, Float64MultiArray).layout.dim])) for t, data in raw[1] if start_ns <= t <= end_ns)
+    tags = ((t, answered_stamp_ns(deserialize_message(data, Float64MultiArray).layout.dim))
+            for t, data in raw[1] if start_ns <= t <= end_ns)
     answer = [t * 1e-9 - seen[tag] for t, tag in tags if tag in seen]
     round_trip = [seen[ns + STEP_NS] - t for ns, t in seen.items() if ns + STEP_NS in seen]
     return Figures(answer, round_trip, window, cpu)

@@ -15,6 +15,11 @@ class Bridge:
     :meth:`cycle` (read, then apply the latest accepted command) when commands arrive
     asynchronously, as in the ROS node.
 
+    Every state read is checked once against the safety layer's state bounds
+    (:meth:`~hardware_bridge.safety.SafetyLayer.check_state`) before a torque is applied
+    after it: by :meth:`apply`, or earlier by :meth:`check` (a lockstep bridge checks a
+    state just after publishing it, while the controller computes its answer).
+
     Safe-state rule: if the backend or the safety layer has latched a fault, zero torque is
     written and the backend is disabled; :meth:`rearm` is the only way back.
     """
@@ -24,6 +29,8 @@ class Bridge:
         self.safety = safety
         self.last_sample: JointSample | None = None
         self.last_applied: tuple[float, float] = ZERO
+        self.unchecked = False
+        """The last state read has not been checked yet (:meth:`check`)."""
 
     def start(self, t_s: float) -> None:
         """Open and enable the backend, arm the safety layer at ``t_s``."""
@@ -33,16 +40,29 @@ class Bridge:
 
     def read(self) -> JointSample:
         self.last_sample = self.backend.read_state()
+        self.unchecked = True
         return self.last_sample
 
     def submit(self, t_s: float, tau_nm: Sequence[float]) -> bool:
         """Offer a command from the controller (validated, clamped, counted)."""
         return self.safety.command(t_s, tau_nm)
 
+    def check(self, ref: np.ndarray | None = None) -> bool:
+        """Check the last state read, once, against the safety layer's state bounds (with
+        the reference row ``ref`` at its time, if given); a state beyond them latches the
+        fault and goes to the safe state now. Returns whether no fault is latched."""
+        if self.unchecked and self.fault is None:
+            self.unchecked = False
+            if not self.safety.check_state(self.last_sample, ref):
+                self._safe_state()
+        return self.fault is None
+
     def apply(self, t_s: float, ref: np.ndarray | None = None) -> tuple[float, float]:
-        """Write the safe torque for time ``t_s`` (checked against the reference row
-        ``ref``, if given); returns what was written."""
-        tau = self.safety.output(t_s, self.last_sample, ref)
+        """Write the safe torque for time ``t_s``: the watchdog judged, the last state
+        checked (against the reference row ``ref``, if given) unless :meth:`check` did;
+        returns what was written."""
+        tau = self.safety.output(t_s)
+        self.check(ref)
         if self.backend.fault is not None or self.safety.fault is not None:
             self._safe_state()
         else:
@@ -54,6 +74,7 @@ class Bridge:
         """Write zero torque while no controller has spoken yet (the watchdog has not
         started); the last state is still checked against the position limits, and a state
         outside them latches the fault and disables the backend."""
+        self.unchecked = False
         if self.fault is not None or not self.safety.check_position(self.last_sample):
             self._safe_state()
         else:

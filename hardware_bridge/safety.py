@@ -130,51 +130,64 @@ class SafetyLayer:
         state outside trips. Invalid or missing states pass (nothing was measured)."""
         if sample is None or not sample.valid:
             return True
-        cfg, q = self.config, sample.position_rad
-        for i in range(2):
-            if not cfg.position_min_rad[i] <= q[i] <= cfg.position_max_rad[i]:
-                self.counters.position_limit_trips += 1
-                self.trip(f"position limit: joint {i + 1} at {q[i]:.4f} rad outside "
-                          f"[{cfg.position_min_rad[i]}, {cfg.position_max_rad[i]}]")
-                return False
+        cfg = self.config
+        (q1, q2), low, high = sample.position_rad, cfg.position_min_rad, cfg.position_max_rad
+        if low[0] <= q1 <= high[0] and low[1] <= q2 <= high[1]:
+            return True
+        i = 0 if not low[0] <= q1 <= high[0] else 1
+        self.counters.position_limit_trips += 1
+        self.trip(f"position limit: joint {i + 1} at {sample.position_rad[i]:.4f} rad outside "
+                  f"[{low[i]}, {high[i]}]")
+        return False
+
+    def check_state(self, sample: JointSample | None, ref: np.ndarray | None = None) -> bool:
+        """Whether a state is safe to apply a torque after; one that is not trips.
+
+        The position limits (:meth:`check_position`) and, given ``ref``, the reference row
+        at the state's time (contour_control.reference layout), the joint following-error
+        and the contour-error (eq 40) bounds: the errors are those the controller reports
+        (``contour.monitor``). Invalid or missing states pass (nothing was measured).
+        """
+        if sample is None or not sample.valid:
+            return True
+        if not self.check_position(sample):
+            return False
+        if ref is None:
+            return True
+        cfg = self.config
+        (q1, q2), (w1, w2) = sample.position_rad, sample.velocity_rad_s
+        errors = monitor(self._arm, q1, q2, w1, w2, ref)
+        bound = cfg.following_error_rad
+        if abs(errors[4]) > bound[0] or abs(errors[5]) > bound[1]:
+            i = 0 if abs(errors[4]) > bound[0] else 1
+            e = errors[4 + i]  # q - q_d
+            self.counters.following_error_trips += 1
+            self.trip(f"following error: joint {i + 1} q - q_d = {e:.4f} rad "
+                      f"(bound {bound[i]})")
+            return False
+        eps = errors[0]
+        if abs(eps) > cfg.contour_error_m:
+            self.counters.contour_error_trips += 1
+            self.trip(f"contour error {eps:.5f} m (bound {cfg.contour_error_m})")
+            return False
         return True
 
-    def output(self, t_s: float, sample: JointSample | None = None,
-               ref: np.ndarray | None = None) -> tuple[float, float]:
-        """The torque to apply now [N m]: the last accepted command, or zero after a trip.
-
-        ``ref`` (optional) is the reference row at ``t_s`` (contour_control.reference
-        layout) for the joint following-error and the contour-error (eq 40) checks: the
-        errors are those the controller reports (``contour.monitor``).
-        """
+    def output(self, t_s: float) -> tuple[float, float]:
+        """The torque to apply at ``t_s`` [N m]: the last accepted command, or zero after a
+        trip, a watchdog trip included (the state it follows was checked by
+        :meth:`check_state`)."""
         if self.fault is not None:
             return ZERO
-        cfg = self.config
-        verdict = judge_silence(t_s, self._t_output, self._t_command, cfg.command_timeout_s)
-        self._t_output = t_s
+        timeout_s = self.config.command_timeout_s
+        last_output_s, self._t_output = self._t_output, t_s
+        if t_s - self._t_command <= timeout_s:  # judge_silence's HEARD, without the call
+            return self._command
+        verdict = judge_silence(t_s, last_output_s, self._t_command, timeout_s)
         if verdict is Silence.OWN_STALL:  # the device-side timeouts bound the stall
             self.counters.own_stalls += 1
         elif verdict is Silence.SILENT:
             self.counters.watchdog_trips += 1
             self.trip(f"watchdog: no command for {t_s - self._t_command:.4f} s "
-                      f"(> {cfg.command_timeout_s} s)")
+                      f"(> {timeout_s} s)")
             return ZERO
-        if sample is not None and sample.valid:
-            if not self.check_position(sample):
-                return ZERO
-            if ref is not None:
-                (q1, q2), (w1, w2) = sample.position_rad, sample.velocity_rad_s
-                errors = monitor(self._arm, q1, q2, w1, w2, ref)
-                for i in range(2):
-                    e = errors[4 + i]  # q - q_d
-                    if abs(e) > cfg.following_error_rad[i]:
-                        self.counters.following_error_trips += 1
-                        self.trip(f"following error: joint {i + 1} q - q_d = {e:.4f} rad "
-                                  f"(bound {cfg.following_error_rad[i]})")
-                        return ZERO
-                eps = errors[0]
-                if abs(eps) > cfg.contour_error_m:
-                    self.counters.contour_error_trips += 1
-                    self.trip(f"contour error {eps:.5f} m (bound {cfg.contour_error_m})")
-                    return ZERO
         return self._command

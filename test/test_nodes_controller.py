@@ -223,7 +223,7 @@ def test_controller_commands_reach_a_reliable_subscriber_tagged_with_the_state(
     for i, t in enumerate((0.0, 0.001, 0.001)):
         probe.send(["joint1", "joint2"], [0.3, 0.3], [0.0, 0.0], t)
         assert spin(ros_executor, lambda i=i: len(reliable) >= i + 1, 5.0)
-    tags = [answered_stamp_ns([d.label for d in m.layout.dim]) for m in reliable]
+    tags = [answered_stamp_ns(m.layout.dim) for m in reliable]
     assert tags == [0, 1_000_000, 1_000_000]
     assert list(reliable[2].data) == list(reliable[1].data)
     assert [len(m.data) for m in reliable] == [2, 2, 2]  # forward-command layout: 2 torques
@@ -300,7 +300,7 @@ def test_heard_asks_the_graph_once_a_period_and_sees_a_change_within_it() -> Non
 
     now = [10.0]
     pub = Publisher()
-    heard = Heard(pub, 0.1, clock=lambda: now[0])
+    heard = Heard(pub, period_s=0.1, clock=lambda: now[0])
     assert [heard() for _ in range(50)] == [False] * 50 and pub.asked == 1
     pub.subscribers = 1
     now[0] += 0.09
@@ -310,6 +310,31 @@ def test_heard_asks_the_graph_once_a_period_and_sees_a_change_within_it() -> Non
     pub.subscribers = 0
     now[0] += 0.1
     assert not heard() and pub.asked == 3
+
+
+def test_heard_over_several_publishers_is_true_while_any_one_has_a_subscriber() -> None:
+    from contour_control.nodes.ros_common import Heard
+
+    class Publisher:
+        def __init__(self) -> None:
+            self.subscribers = 0
+
+        def get_subscription_count(self) -> int:
+            return self.subscribers
+
+    now = [0.0]
+    first, last = Publisher(), Publisher()
+    heard = Heard(first, last, period_s=0.1, clock=lambda: now[0])
+    assert not heard()
+    last.subscribers = 1
+    now[0] += 0.1
+    assert heard()
+    last.subscribers, first.subscribers = 0, 2
+    now[0] += 0.1
+    assert heard()
+    first.subscribers = 0
+    now[0] += 0.1
+    assert not heard()
 
 
 def test_a_monitoring_subscriber_that_joins_or_leaves_is_seen_within_the_check_period(

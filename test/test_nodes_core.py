@@ -623,6 +623,34 @@ def test_the_bridge_trips_on_the_first_state_beyond_the_following_bound(table) -
     assert f"(bound {bound})" in seq.bridge.fault
 
 
+def test_a_lockstep_state_is_checked_once_when_offered_before_its_answer(table) -> None:
+    """The node checks each state just after publishing it (check_offered): a state beyond
+    the following bound trips there, before its answer comes, and no state is checked
+    twice (the answer's apply does not check it again)."""
+    from dataclasses import replace
+
+    _, decoded = table
+    seq = _lockstep_with_reference(decoded)
+    safety = seq.bridge.safety
+    safety.config = replace(safety.config, following_error_rad=(0.7, 1.5))  # start: 0.64
+    checked: list[float] = []
+    check_state = safety.check_state
+    safety.check_state = lambda sample, ref: checked.append(sample.t) or check_state(sample,
+                                                                                     ref)
+    seq.check_offered()
+    seq.on_command(0.0, (0.0, 0.0))
+    for _ in range(2000):
+        assert not seq.tripped  # the state answered was checked when it was offered
+        seq.check_offered()
+        if seq.tripped:
+            break
+        seq.on_command(0.0, (-80.0, 0.0))  # drives joint 1 away from the path
+    assert seq.bridge.fault.startswith("following error: joint 1")
+    assert not seq.bridge.backend.enabled and seq.bridge.last_applied == (0.0, 0.0)
+    assert checked == sorted(set(checked)) and len(checked) == seq.counters.steps + 1
+    assert seq.on_command(0.0, (-80.0, 0.0)) is None  # its answer finds the bridge tripped
+
+
 def test_control_loop_runs_to_deadlines_with_a_fake_clock(config, table) -> None:
     _, decoded = table
     core = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
@@ -691,13 +719,19 @@ def test_nodes_helpers_do_not_import_rclpy() -> None:
 
 
 def test_command_tags_name_the_answered_state() -> None:
+    from std_msgs.msg import MultiArrayDimension
+
     from contour_control.nodes.joint_input import answered_stamp_ns, stamp_ns, stamp_tag
+
+    def dims(*labels: str) -> list[MultiArrayDimension]:
+        return [MultiArrayDimension(label=label) for label in labels]
 
     ns = stamp_ns(3, 250_000_000)
     assert ns == 3_250_000_000
-    assert answered_stamp_ns(["joint1,joint2", stamp_tag(ns)]) == ns
-    assert answered_stamp_ns(["joint1,joint2"]) is None  # untagged (ros2_control style)
-    assert answered_stamp_ns(["joint1,joint2", "stamp_ns=soon"]) is None
+    assert answered_stamp_ns(dims("joint1,joint2", stamp_tag(ns))) == ns
+    assert answered_stamp_ns(dims(stamp_tag(ns), "joint1,joint2")) == ns  # in any dim
+    assert answered_stamp_ns(dims("joint1,joint2")) is None  # untagged (ros2_control style)
+    assert answered_stamp_ns(dims("joint1,joint2", "stamp_ns=soon")) is None
 
 
 def test_lockstep_sequencer_matches_tagged_answers_to_their_step() -> None:

@@ -217,14 +217,15 @@ def table_step(
     (dz1, dz2) (:func:`advance`); then the reference at ``t`` [s] looked up in ``table`` into
     ``row`` (``reference.lookup``), :func:`law` at joint state (q, dq), and the monitoring
     values of the arm ``arm`` against that row (``contour.monitor``). Returns (tau1, tau2,
-    dz1, dz2) [N m, state rate] followed by the monitoring values. The same kernels as
-    :func:`sampled_step`'s, so a node's steps equal a sampled run's."""
+    dz1, dz2, z1, z2) [N m, state rate, state: K-hat of an adaptive law] followed by the
+    monitoring values. The same kernels as :func:`sampled_step`'s, so a node's steps equal
+    a sampled run's."""
     if integrate:
         advance(g, z, dz1, dz2, dt)
     lookup(table, t, row)
     tau1, tau2, rate1, rate2 = law(g, z[0], z[1], t, q1, q2, w1, w2, row)
     m = monitor(arm, q1, q2, w1, w2, row)
-    return (tau1, tau2, rate1, rate2, *m)
+    return (tau1, tau2, rate1, rate2, z[0], z[1], *m)
 
 
 class Controller:

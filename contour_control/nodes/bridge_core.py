@@ -285,9 +285,20 @@ class LockstepSequencer:
         self._begin_run(now_s)
         return self.sample
 
+    def check_offered(self) -> None:
+        """Check the current state against the safety bounds and the run's reference now,
+        not when its answer comes (:meth:`hardware_bridge.bridge.Bridge.check`): the node
+        calls it just after publishing the state, so the check runs while the controller
+        computes its answer instead of delaying the next state. A state beyond a bound trips
+        at once; its answer then finds the bridge tripped, and the plant advances on the
+        wall clock with zero torque."""
+        if self.bridge.unchecked and self.sample is not None:
+            self.bridge.check(self.runs.reference(self.stamp_ns))
+
     def _advance(self, now_s: float) -> JointSample:
         assert self.sample is not None
-        self.bridge.apply(self.sample.t, self.runs.reference(self.stamp_ns))
+        self.check_offered()  # if the node has not
+        self.bridge.apply(self.sample.t)
         self.counters.steps += 1
         return self._read()
 

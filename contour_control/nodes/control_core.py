@@ -56,6 +56,9 @@ MAX_DT_PERIODS = 10.0
 states) integrates as this long."""
 KEPT_TABLES = 3
 """Reference tables kept by plan id (the bridge may still follow the previous one)."""
+ZERO_TORQUE = ZERO_RATE = (0.0, 0.0)
+NO_ESTIMATE = (math.nan, math.nan)
+"""The ``~/adaptive_estimate`` values of a non-adaptive law."""
 LAW_FAILURES = (ArithmeticError, ValueError)
 """What a law raises on absurd input when it runs as plain Python (OverflowError in x**p)."""
 
@@ -68,12 +71,23 @@ class StepOutput:
     step: int
     t_ref: float
     tau: tuple[float, float]
-    contour: tuple[float, float, float, float]
-    tracking: tuple[float, float, float, float]
+    values: tuple[float, ...]
+    """The monitoring values (``contour.monitor``): the :data:`CONTOUR_FIELDS` then the
+    :data:`TRACKING_FIELDS`."""
     adaptive: tuple[float, float]
     reference: np.ndarray
     """The reference row the step followed (contour_control.reference layout): the
     table's lookup buffer, valid until the next step looks up the same table."""
+
+    @property
+    def contour(self) -> tuple[float, ...]:
+        """The :data:`CONTOUR_FIELDS` of this step."""
+        return self.values[:4]
+
+    @property
+    def tracking(self) -> tuple[float, ...]:
+        """The :data:`TRACKING_FIELDS` of this step."""
+        return self.values[4:]
 
     @property
     def time_values(self) -> tuple[float, float]:
@@ -139,6 +153,8 @@ class ControlCore:
         integrate: no state, a failed law, a new run)."""
         self._step = 0
         self._hold: ReferenceTable | None = None
+        self._table: ReferenceTable | None = None
+        """The table the current run follows, once found (:meth:`table_for`)."""
 
     # ------------------------------------------------------------------ inputs
     def set_reference(self, table: ReferenceTable) -> None:
@@ -148,6 +164,7 @@ class ControlCore:
         while len(self.tables) > KEPT_TABLES:
             del self.tables[next(iter(self.tables))]
         self.reference = table
+        self._table = None  # the run's plan may be this one
         self.counters.reference_updates += 1
         if self.run is None:
             self._restart(None)
@@ -176,6 +193,7 @@ class ControlCore:
         self._rate = None
         self._step = 0
         self._hold = None
+        self._table = None
 
     # ------------------------------------------------------------------ the step
     def is_repeat(self, stamp_ns: int, run: RunTag | None = None) -> bool:
@@ -200,60 +218,64 @@ class ControlCore:
              run: RunTag | None = None) -> StepOutput | None:
         """Torque for the state sampled at ``stamp_ns`` of ``run``; None when there is no
         reference to follow or the state is stale (both counted)."""
-        if run is not None and run != self.run:
+        if run is not self.run and run is not None and run != self.run:
             self._restart(run)
             self.counters.runs += 1
-        table = self.table_for(run, q)
+        table = self._table
         if table is None:
-            self.counters.no_reference += 1
-            self.counters.count("no reference" if run is None or run.plan == NO_PLAN
-                                else "reference of the bridge's run not received")
-            return None
-        if self.is_repeat(stamp_ns, run):
+            table = self._table = self.table_for(run, q)
+            if table is None:
+                self.counters.no_reference += 1
+                self.counters.count("no reference" if run is None or run.plan == NO_PLAN
+                                    else "reference of the bridge's run not received")
+                return None
+        last_ns = self._last_ns
+        if self._last_out is not None and stamp_ns == last_ns:  # is_repeat: run == self.run
             self.counters.repeated_states += 1
             return self._last_out
-        if (self._last_ns is not None and stamp_ns < self._last_ns) or \
-                (self.t0_ns is not None and stamp_ns < self.t0_ns):
+        t0_ns = self.t0_ns
+        if (last_ns is not None and stamp_ns < last_ns) or \
+                (t0_ns is not None and stamp_ns < t0_ns):
             self.counters.stale_states += 1
             return None
-        if self.t0_ns is None:
-            self.t0_ns = stamp_ns
-        dt = self._interval(stamp_ns)
-        rate = self._rate or (0.0, 0.0)
-        t = (stamp_ns - self.t0_ns) * 1e-9
+        if t0_ns is None:
+            t0_ns = self.t0_ns = stamp_ns
+        rate = self._rate
+        integrate = rate is not None
+        dt = self._interval(stamp_ns, last_ns) if integrate else 0.0
+        dz1, dz2 = rate if integrate else ZERO_RATE
+        t = (stamp_ns - t0_ns) * 1e-9
         c = self.controller
         q1, q2 = q
         w1, w2 = dq
         try:  # the interval integrated, the reference looked up, the law, the monitoring
             out = table_step(c.gains, c.z, self._arm, table.table, table.buffer, t, q1, q2,
-                             w1, w2, self._rate is not None, rate[0], rate[1], dt)
-            tau1, tau2, values = out[0], out[1], out[4:]
+                             w1, w2, integrate, dz1, dz2, dt)
+            tau = out[0], out[1]
             self._rate = (out[2], out[3]) if c.state_size else None
+            khat = (out[4], out[5]) if c.adaptive else NO_ESTIMATE
+            values = out[6:]
         except LAW_FAILURES:
             self.counters.law_failures += 1
-            tau1 = tau2 = 0.0
+            tau = ZERO_TORQUE
             values = monitor(self._arm, q1, q2, w1, w2, table.row(t))
             self._rate = None
-        if not (math.isfinite(tau1) and math.isfinite(tau2)):
+            khat = c.adaptive_estimate() or NO_ESTIMATE
+        if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
             self.counters.non_finite_torque += 1
-            tau1 = tau2 = 0.0
+            tau = ZERO_TORQUE
             self._rate = None
         self._last_ns = stamp_ns
         self.counters.steps += 1
         self._step += 1
-        khat = c.adaptive_estimate()
-        self._last_out = StepOutput(
-            stamp_ns, self._step, t, (float(tau1), float(tau2)), values[:4], values[4:],
-            khat if khat is not None else (math.nan, math.nan), table.buffer)
+        self._last_out = StepOutput(stamp_ns, self._step, t, tau, values, khat, table.buffer)
         return self._last_out
 
-    def _interval(self, stamp_ns: int) -> float:
-        """The interval [s] since the last step, over which its rate is integrated (forward
-        Euler, then the controller's projection), clamped to (0, ``max_dt_s``] (counted);
-        0 when there is nothing to integrate."""
-        if self._last_ns is None or self._rate is None:
-            return 0.0
-        dt = (stamp_ns - self._last_ns) / 1e9
+    def _interval(self, stamp_ns: int, last_ns: int) -> float:
+        """The interval [s] since the last step (stamped ``last_ns``), over which its rate
+        is integrated (forward Euler, then the controller's projection), clamped to
+        (0, ``max_dt_s``] (counted)."""
+        dt = (stamp_ns - last_ns) / 1e9
         if not 0.0 < dt <= self.max_dt_s:
             self.counters.dt_clamped += 1
             dt = min(max(dt, 0.0), self.max_dt_s)

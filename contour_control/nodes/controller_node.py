@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray
 from contour_control.control.factory import ControllerConfig
 from contour_control.model.two_link import ModelError
 from contour_control.nodes import ros_common as rc
-from contour_control.nodes.control_core import ControlCore
+from contour_control.nodes.control_core import ControlCore, StepOutput
 from contour_control.nodes.joint_input import HOLD_PLAN, JointStateMapper, RunTag
 from contour_control.nodes.param_files import ParameterSources
 from contour_control.nodes.reference_table import ReferenceTableError, decode
@@ -57,6 +57,8 @@ class ControllerNode(Node):
                             RunTag | None] | None = None
         self._warned_stale = self._warned_failure = False
         self._fresh = False
+        self._answered: StepOutput | None = None
+        """The last step answered (a lockstep resend is answered with the same object)."""
         self._frame: str | None = None
         self._run: RunTag | None = None
         self.stale_ticks = 0
@@ -121,20 +123,22 @@ class ControllerNode(Node):
         assert self._latest is not None
         self._fresh = False
         ns, q, dq, run = self._latest
-        core = self.core
-        repeat = core.is_repeat(ns, run)
-        runs, stale, failures = core.counters.runs, core.counters.stale_states, \
-            core.counters.law_failures
-        out = core.step(ns, q, dq, run)
-        self._report(run, runs, stale, failures, ns)
+        c = self.core.counters
+        before = (c.runs, c.stale_states, c.law_failures)
+        out = self.core.step(ns, q, dq, run)
         if out is None:
+            self._report(run, *before, ns)
             return
         # a repeat (lockstep resend) is answered again, tagged with the same stamp, in case
         # the first answer was lost; its monitoring values were published the first time
         self.commands.publish_answer(out.tau, ns)
         self.commands_sent += 1
-        if not repeat and out.step % self.decimation == 0:
-            self.monitor.publish(out)
+        if before != (c.runs, c.stale_states, c.law_failures):
+            self._report(run, *before, ns)
+        if out is not self._answered:
+            self._answered = out
+            if out.step % self.decimation == 0:
+                self.monitor.publish(out)
 
     def _report(self, run: RunTag | None, runs: int, stale: int, failures: int,
                 ns: int) -> None:

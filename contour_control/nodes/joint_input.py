@@ -27,6 +27,7 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 STAMP_TAG = "stamp_ns="
 """Label prefix of the command dimension that names the answered state's stamp."""
@@ -82,10 +83,17 @@ def stamp_tag(answered_ns: int) -> str:
     return f"{STAMP_TAG}{answered_ns}"
 
 
-def answered_stamp_ns(labels: Sequence[str]) -> int | None:
-    """The answered state's stamp [ns] from a command's dim labels; None when untagged or
-    the tag is malformed."""
-    for label in labels:
+class Labelled(Protocol):
+    """A ``std_msgs/MultiArrayDimension``, as far as the command tag is concerned."""
+
+    label: str
+
+
+def answered_stamp_ns(dims: Sequence[Labelled]) -> int | None:
+    """The answered state's stamp [ns] from a command's ``layout.dim``; None when untagged
+    or the tag is malformed."""
+    for dim in dims:
+        label = dim.label
         if label.startswith(STAMP_TAG):
             try:
                 return int(label[len(STAMP_TAG):])
@@ -112,20 +120,21 @@ class InputCounters:
 class JointStateMapper:
     """Map JointState arrays onto our ``joint_names`` order, validating them.
 
-    The index map is cached per name list, so a stream with a fixed order costs one tuple
-    comparison per message.
+    The index map is cached per name list, so a stream with a fixed order costs one list
+    comparison per message; a state that passes every check costs one chained comparison
+    (:meth:`convert`), and the reason is worked out only for one that does not.
     """
 
     def __init__(self, joint_names: Sequence[str]) -> None:
         self.joint_names = tuple(joint_names)
         self.counters = InputCounters()
-        self._names: tuple[str, ...] | None = None
+        self._names: list[str] | None = None
         self._index: tuple[int, ...] | None = None
         self.last_reason = ""
 
     def _indices(self, names: Sequence[str]) -> tuple[int, ...] | None:
-        key = tuple(names)
-        if key != self._names:
+        if names != self._names:
+            key = list(names)
             self._names = key
             try:
                 if len(set(key)) != len(key):
@@ -141,27 +150,19 @@ class JointStateMapper:
     ) -> tuple[int, tuple[float, float], tuple[float, float]] | None:
         """(stamp [ns], q [rad], dq [rad/s]) in joint_names order, or None (reason in
         ``last_reason``)."""
-        index = self._indices(names)
-        reason = ""
-        if not valid_stamp(sec, nanosec):
-            reason = "malformed stamp"
-        elif index is None:
-            reason = "missing or duplicate joint names"
-        elif len(position) != len(names) or len(velocity) != len(names):
-            reason = "position/velocity length differs from name length"
-        if reason:
-            return self._reject(reason)
-        assert index is not None
-        i, j = index
-        q1, q2 = float(position[i]), float(position[j])
-        w1, w2 = float(velocity[i]), float(velocity[j])
-        isfinite = math.isfinite
-        if not (isfinite(q1) and isfinite(q2) and isfinite(w1) and isfinite(w2)):
-            return self._reject("non-finite position or velocity")
-        if max(abs(q1), abs(q2)) > MAX_POSITION_RAD or max(abs(w1), abs(w2)) > MAX_SPEED_RAD_S:
-            return self._reject("implausible position or velocity")
-        self.counters.accepted += 1
-        return stamp_ns(sec, nanosec), (q1, q2), (w1, w2)
+        index = self._index if names == self._names else self._indices(names)
+        n = len(names)
+        if index is not None and len(position) == n and len(velocity) == n:
+            i, j = index
+            q1, q2 = float(position[i]), float(position[j])
+            w1, w2 = float(velocity[i]), float(velocity[j])
+            # each bound test is False for NaN and +-inf too: one test on the fast path
+            if (abs(q1) <= MAX_POSITION_RAD and abs(q2) <= MAX_POSITION_RAD
+                    and abs(w1) <= MAX_SPEED_RAD_S and abs(w2) <= MAX_SPEED_RAD_S
+                    and valid_stamp(sec, nanosec)):
+                self.counters.accepted += 1
+                return stamp_ns(sec, nanosec), (q1, q2), (w1, w2)
+        return self._reject(_refusal(index, n, position, velocity, sec, nanosec))
 
     def reject(self, reason: str) -> None:
         """Count a state refused for ``reason`` after conversion (stale, out of order)."""
@@ -171,3 +172,17 @@ class JointStateMapper:
         self.last_reason = reason
         self.counters.reject(reason)
         return None
+
+
+def _refusal(index: tuple[int, ...] | None, n: int, position: Sequence[float],
+             velocity: Sequence[float], sec: int, nanosec: int) -> str:
+    """Why :meth:`JointStateMapper.convert` refused a state: the first check it fails."""
+    if not valid_stamp(sec, nanosec):
+        return "malformed stamp"
+    if index is None:
+        return "missing or duplicate joint names"
+    if len(position) != n or len(velocity) != n:
+        return "position/velocity length differs from name length"
+    if not all(math.isfinite(float(a[k])) for a in (position, velocity) for k in index):
+        return "non-finite position or velocity"
+    return "implausible position or velocity"

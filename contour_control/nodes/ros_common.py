@@ -105,17 +105,17 @@ time]: a subscriber that appears is served within this time."""
 
 
 class Heard:
-    """Whether ``publisher`` has a matched subscription, asked of the ROS graph at most
-    every ``period_s`` [s] of ``clock`` (wall time) and remembered in between.
+    """Whether any of ``publishers`` has a matched subscription, asked of the ROS graph at
+    most every ``period_s`` [s] of ``clock`` (wall time) and remembered in between.
 
     rclpy's ``get_subscription_count`` costs 1-3 us (docs/performance.md), which the
     per-state paths that publish only while someone listens (the monitoring topics,
     /clock) would otherwise pay at every step.
     """
 
-    def __init__(self, publisher: Publisher, period_s: float = HEARD_CHECK_PERIOD_S,
+    def __init__(self, *publishers: Publisher, period_s: float = HEARD_CHECK_PERIOD_S,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        self.publisher = publisher
+        self.publishers = publishers
         self.period_s = period_s
         self._clock = clock
         self._heard = False
@@ -124,7 +124,7 @@ class Heard:
     def __call__(self) -> bool:
         now = self._clock()
         if now >= self._next_check_s:
-            self._heard = self.publisher.get_subscription_count() > 0
+            self._heard = any(p.get_subscription_count() > 0 for p in self.publishers)
             self._next_check_s = now + self.period_s
         return self._heard
 
@@ -418,11 +418,15 @@ class MonitorPublishers:
         self.contour = publisher("~/contour_error", MONITOR_CONTOUR)
         self.tracking = publisher("~/tracking_error", MONITOR_TRACKING)
         self.adaptive = publisher("~/adaptive_estimate", MONITOR_ADAPTIVE)
+        self.heard = Heard(*(t.publisher for t in (self.contour, self.tracking, self.adaptive)))
+        """Whether any of the three has a subscriber: one check per step while none has."""
 
     def publish(self, out: StepOutput) -> None:
         """One step's monitoring values, one message per topic that has a subscriber (see
         :class:`Heard`), each led by the :data:`TIME_FIELDS` (the state's stamp and the step
         count)."""
+        if not self.heard():
+            return
         for topic, values in ((self.contour, out.contour), (self.tracking, out.tracking),
                               (self.adaptive, out.adaptive)):
             if topic.heard():
@@ -466,7 +470,8 @@ class CommandPublisher(RowPublisher):
 
     def publish_answer(self, tau: Sequence[float], answered_ns: int) -> None:
         self._tag.label = stamp_tag(answered_ns)
-        self.publish(tau)
+        self.msg.data = array("d", tau)
+        self.publisher.publish(self.msg)
 
 
 def table_message(table: EncodedTable) -> Float64MultiArray:

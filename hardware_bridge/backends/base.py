@@ -14,15 +14,16 @@ from abc import ABC, abstractmethod
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
+from typing import NamedTuple
 
 
 class BackendError(RuntimeError):
     """A backend cannot do what was asked (open, enable); the message says why."""
 
 
-@dataclass(frozen=True, slots=True)
-class JointSample:
-    """One measurement of both joints.
+class JointSample(NamedTuple):
+    """One measurement of both joints (immutable; a named tuple: built once per cycle, it
+    costs less than a frozen dataclass, which sets each field through ``object.__setattr__``).
 
     Attributes
     ----------
