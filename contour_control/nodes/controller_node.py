@@ -98,14 +98,15 @@ class ControllerNode(Node):
             f"{table.duration_s:g} s long")
 
     def _on_state(self, msg: JointState) -> None:
-        stamp = msg.header.stamp
+        header = msg.header
+        stamp = header.stamp
         converted = self.mapper.convert(msg.name, msg.position, msg.velocity, stamp.sec,
                                         stamp.nanosec)
         if converted is None:
             return
         # The stamp is the sample time, taken as it is: a lockstep run starts at exactly 0.
         ns, q, dq = converted
-        frame = msg.header.frame_id
+        frame = header.frame_id
         if frame != self._frame:  # parsed once per run, not per state
             self._frame, self._run = frame, RunTag.parse(frame)
         self._latest = (ns, q, dq, self._run)

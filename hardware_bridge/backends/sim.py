@@ -35,6 +35,7 @@ class SimBackend(Backend):
         self.config = config
         self.rig = SimulatedRig(config.build_plant(), config.sim, config.drive, config.period_s)
         self._clock = clock
+        self._lockstep = config.mode == "lockstep"
         self._max_catch_up = max_catch_up
         self._primed = False
         self._t0 = 0.0
@@ -68,7 +69,7 @@ class SimBackend(Backend):
         self._t0 = self._clock()
 
     def read_state(self) -> JointSample:
-        if self.config.mode == "lockstep":
+        if self._lockstep:
             if self._primed:
                 self.rig.step()
             self._primed = True
