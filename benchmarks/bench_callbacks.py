@@ -13,7 +13,9 @@ monitoring checks) and the command it published to ``BridgeNode._on_command`` (t
 sequencer, safety layer, plant step of ten RK4 sub-steps, state message). The two
 publishers of the loop are replaced by stubs that keep the message (rclpy's serialisation
 and DDS write are not in the figures; every other publisher is real and has no
-subscriber). Each callback is timed with ``time.perf_counter_ns`` around the call; a batch
+subscriber). Each callback is timed with ``time.perf_counter_ns`` around the call, and
+from its start to its publish of the loop's message (the stub notes when: what the other
+side of the loop waits for; the bridge checks the state it published after that); a batch
 is ``--steps`` loops, and the figure per callback is the median over the loops of the
 batch with the lowest median (the VM's stalls land in some batches, not in the code).
 ``--profile``: one more batch under cProfile, the top functions by own time per callback.
@@ -43,15 +45,21 @@ from typing import Any
 from ros_local import keep_dds_local
 
 REPO = Path(__file__).resolve().parents[1]
+FIGURES = ("controller_node._on_state", "  to its command's publish",
+           "bridge_node._on_command", "  to its state's publish")
+"""The figures of a batch: each callback whole, and from its start to its publish."""
 
 
 class Kept:
-    """A publisher stand-in: keeps the last message published (rclpy would serialise it)."""
+    """A publisher stand-in: keeps the last message published (rclpy would serialise it)
+    and when it was published (``time.perf_counter_ns``)."""
 
     def __init__(self) -> None:
         self.msg: Any = None
+        self.t_ns = 0
 
     def publish(self, msg: Any) -> None:
+        self.t_ns = time.perf_counter_ns()
         self.msg = msg
 
 
@@ -115,12 +123,14 @@ def cache_thrasher() -> Callable[[], None]:
 
 
 def batch(controller: Any, bridge: Any, states: Kept, commands: Kept, steps: int,
-          between: Callable[[], None] | None = None) -> tuple[list[int], list[int]]:
-    """``steps`` loops closed by hand; the ns each controller and bridge callback took
-    (``between``, if given, runs untimed before each callback)."""
+          between: Callable[[], None] | None = None) -> dict[str, list[int]]:
+    """``steps`` loops closed by hand; the ns each controller and bridge callback took, and
+    from its start to its publish of the loop's message (what the other side waits for;
+    ``between``, if given, runs untimed before each callback)."""
     on_state, on_command = controller._on_state, bridge._on_command
     clock = time.perf_counter_ns
-    control_ns, bridge_ns = [0] * steps, [0] * steps
+    ns = {name: [0] * steps for name in FIGURES}
+    control, control_out, bridge_in, bridge_out = (ns[name] for name in FIGURES)
     for k in range(steps):
         if between is not None:
             between()
@@ -132,10 +142,11 @@ def batch(controller: Any, bridge: Any, states: Kept, commands: Kept, steps: int
         t2 = clock()
         on_command(commands.msg)
         t3 = clock()
-        control_ns[k], bridge_ns[k] = t1 - t0, t3 - t2
+        control[k], control_out[k] = t1 - t0, commands.t_ns - t0
+        bridge_in[k], bridge_out[k] = t3 - t2, states.t_ns - t2
     if bridge.bridge.fault is not None:
         raise SystemExit(f"the bridge tripped during the batch: {bridge.bridge.fault}")
-    return control_ns, bridge_ns
+    return ns
 
 
 def profile(controller: Any, bridge: Any, states: Kept, commands: Kept, steps: int) -> None:
@@ -172,22 +183,21 @@ def main() -> int:
     try:
         batch(controller, bridge, states, commands, args.steps)  # warm-up: kernels, caches
         between = cache_thrasher() if args.cold else None
-        medians = []
+        medians: dict[str, list[tuple[float, float]]] = {name: [] for name in FIGURES}
         for _ in range(args.batches):
-            control_ns, bridge_ns = batch(controller, bridge, states, commands, args.steps,
-                                          between)
-            medians.append((statistics.median(control_ns), statistics.median(bridge_ns),
-                            statistics.quantiles(control_ns, n=100)[98],
-                            statistics.quantiles(bridge_ns, n=100)[98]))
+            figures = batch(controller, bridge, states, commands, args.steps, between)
+            for name, values in figures.items():
+                medians[name].append((statistics.median(values),
+                                      statistics.quantiles(values, n=100)[98]))
         print(f"{Path(contour_control.__file__).parent.parent}: {args.batches} batches of "
               f"{args.steps} loops{', caches thrashed before each call' if args.cold else ''}"
               f", load average {os.getloadavg()[0]:.2f}")
         print("per call [us]              median (best batch)  p99 (that batch)  "
               "medians of all batches")
-        for i, name in ((0, "controller_node._on_state"), (1, "bridge_node._on_command")):
-            best = min(medians, key=lambda m: m[i])
-            print(f"{name:27s} {best[i] / 1e3:8.1f}             {best[i + 2] / 1e3:8.1f}"
-                  f"          {', '.join(f'{m[i] / 1e3:.1f}' for m in medians)}")
+        for name, rounds in medians.items():
+            best = min(rounds)
+            print(f"{name:27s} {best[0] / 1e3:8.1f}             {best[1] / 1e3:8.1f}"
+                  f"          {', '.join(f'{m[0] / 1e3:.1f}' for m in rounds)}")
         if args.profile:
             profile(controller, bridge, states, commands, args.steps)
     finally:
