@@ -26,6 +26,9 @@ loop than both loop processes together, which slowed bare and chain alike):
   sub-steps) and the next state is published (/clock and the controller's monitoring topics
   are published only while something subscribes to them: nothing does here).
 
+A window in which the probe lost a state (a gap in the stamps) is measured again, up to
+:data:`MEASURE_ATTEMPTS` times.
+
 Figures, from the DDS source timestamps of the samples the probe receives (when each was
 published, on the one system clock of this machine; the probe's own delivery and
 scheduling are not in them): **state -> command** (the command's publication minus that of
@@ -186,6 +189,10 @@ def _take_all(subscription: Any, into: list[tuple[int, bytes]]) -> None:
             into.append((taken[1]["source_timestamp"], taken[0]))
 
 
+class ProbeLost(RuntimeError):
+    """The probe missed states in a window (a stamp gap): its figures are not the loop's."""
+
+
 def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
     """Run one setup with ``executor`` in its processes; the probe's figures over
     ``seconds`` after settling."""
@@ -243,12 +250,28 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
             seen.setdefault(stamp_ns(stamp.sec, stamp.nanosec), t * 1e-9)
     if not seen or len(seen) != (max(seen) - min(seen)) // STEP_NS + 1:
         # both loops step 1 ms of stamp per round trip: a gap is a sample the probe lost
-        raise SystemExit(f"{setup} {executor}: the probe lost states in the window")
+        raise ProbeLost(f"{setup} {executor}: the probe lost states in the window")
     tags = ((t, answered_stamp_ns(deserialize_message(data, Float64MultiArray).layout.dim))
             for t, data in raw[1] if start_ns <= t <= end_ns)
     answer = [t * 1e-9 - seen[tag] for t, tag in tags if tag in seen]
     round_trip = [seen[ns + STEP_NS] - t for ns, t in seen.items() if ns + STEP_NS in seen]
     return Figures(answer, round_trip, window, cpu)
+
+
+MEASURE_ATTEMPTS = 3
+"""Windows tried per round and setup before a probe that keeps losing states ends the run."""
+
+
+def measure_again(setup: str, executor: str, config: Path, seconds: float) -> Figures:
+    """:func:`measure`, once more (up to :data:`MEASURE_ATTEMPTS` in all) after a window in
+    which the probe lost states, said on the console: on the 2-vCPU VM it at times misses a
+    burst of some hundred states, with the old code and the new alike."""
+    for attempt in range(1, MEASURE_ATTEMPTS + 1):
+        try:
+            return measure(setup, executor, config, seconds)
+        except ProbeLost as lost:
+            print(f"{lost} (attempt {attempt} of {MEASURE_ATTEMPTS})", flush=True)
+    raise SystemExit(f"{setup} {executor}: the probe lost states in {MEASURE_ATTEMPTS} windows")
 
 
 def main() -> int:
@@ -264,7 +287,7 @@ def main() -> int:
     runs: dict[tuple[str, str], list[Figures]] = {s: [] for s in setups}
     for _ in range(args.repeats):
         for setup, kind in setups:
-            runs[setup, kind].append(measure(setup, kind, args.config, args.seconds))
+            runs[setup, kind].append(measure_again(setup, kind, args.config, args.seconds))
     us = 1e6
 
     def median(key: tuple[str, str], which: str, p: float) -> float:

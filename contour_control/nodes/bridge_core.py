@@ -20,7 +20,10 @@ controller holds its position on activation, until the table starts a new run).
 waits. The answer for step k is the first command that either carries the tag of step k's
 stamp (contour_control.nodes.joint_input: our controller tags every command with the stamp
 of the state it answers) or carries no tag: it goes through the safety layer (time base:
-the sample time), is applied, and the plant advances one period to step k + 1. A command
+the sample time), is applied, and the plant advances one period to step k + 1. State k
+itself is checked against the safety bounds and the run's reference once, just after it is
+published (:meth:`LockstepSequencer.check_offered`, while the controller computes its
+answer), or at the latest before its answer is applied. A command
 tagged with another stamp is a late answer to a state offered before (a resend) and is
 counted and dropped. If no command comes within ``resend_s`` (half the timeout, wall time)
 the same state is offered again. If none comes within the lockstep timeout the watchdog
