@@ -179,10 +179,8 @@ class SafetyLayer:
         if self.fault is not None:
             return ZERO
         timeout_s = self.config.command_timeout_s
-        last_output_s, self._t_output = self._t_output, t_s
-        if t_s - self._t_command <= timeout_s:  # judge_silence's HEARD, without the call
-            return self._command
-        verdict = judge_silence(t_s, last_output_s, self._t_command, timeout_s)
+        verdict = judge_silence(t_s, self._t_output, self._t_command, timeout_s)
+        self._t_output = t_s
         if verdict is Silence.OWN_STALL:  # the device-side timeouts bound the stall
             self.counters.own_stalls += 1
         elif verdict is Silence.SILENT:

@@ -751,15 +751,19 @@ def test_lockstep_sequencer_matches_tagged_answers_to_their_step() -> None:
     assert seq.counters.steps == 3
 
 
-def test_control_core_reports_repeats_before_stepping(config, table) -> None:
+def test_control_core_answers_a_repeated_state_with_its_output_without_stepping(
+        config, table) -> None:
     _, decoded = table
     core = ControlCore(config.controller, config.control_model, config.arm.params, 0.001)
     core.set_reference(decoded)
-    assert not core.is_repeat(0)
-    core.step(0, (0.3, 0.3), (0.0, 0.0))
-    assert core.is_repeat(0) and not core.is_repeat(ns(0.001))
+    first = core.step(0, (0.3, 0.3), (0.0, 0.0))
+    assert core.step(0, (0.3, 0.3), (0.0, 0.0)) is first  # a lockstep resend
+    assert core.counters.steps == 1 and core.counters.repeated_states == 1
+    nxt = core.step(ns(0.001), (0.3, 0.3), (0.0, 0.0))
+    assert nxt is not first and nxt.step == 2 and core.counters.steps == 2
     core.set_reference(decoded)  # a new reference: nothing is a repeat
-    assert not core.is_repeat(0)
+    again = core.step(0, (0.3, 0.3), (0.0, 0.0))
+    assert again is not first and again.step == 1 and core.counters.repeated_states == 1
 
 
 def test_control_loop_applies_requested_gains_in_the_loop(config, table) -> None:

@@ -196,12 +196,6 @@ class ControlCore:
         self._table = None
 
     # ------------------------------------------------------------------ the step
-    def is_repeat(self, stamp_ns: int, run: RunTag | None = None) -> bool:
-        """Whether a state repeats the last one stepped (a lockstep resend): :meth:`step`
-        answers it with the previous output without stepping again."""
-        return (self._last_out is not None and stamp_ns == self._last_ns
-                and (run is None or run == self.run))
-
     def table_for(self, run: RunTag | None, q: tuple[float, float]) -> ReferenceTable | None:
         """The table a state (at joint position ``q``) of ``run`` follows: the run's plan,
         the hold at the run's first position (plan ``hold``), or the newest table (no run
@@ -230,7 +224,7 @@ class ControlCore:
                                     else "reference of the bridge's run not received")
                 return None
         last_ns = self._last_ns
-        if self._last_out is not None and stamp_ns == last_ns:  # is_repeat: run == self.run
+        if self._last_out is not None and stamp_ns == last_ns:  # a lockstep resend
             self.counters.repeated_states += 1
             return self._last_out
         t0_ns = self.t0_ns
