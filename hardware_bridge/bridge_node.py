@@ -38,7 +38,7 @@ from contour_control.nodes.bridge_core import (
     Runs,
 )
 from contour_control.nodes.controller_node import COMMAND_TOPIC, REFERENCE_TOPIC
-from contour_control.nodes.joint_input import HOLD_PLAN, RunTag, answered_stamp_ns, stamp_tag
+from contour_control.nodes.joint_input import HOLD_PLAN, AnswerTags, RunTag
 from contour_control.nodes.param_files import ParameterSources
 from contour_control.nodes.reference_table import ReferenceTableError, decode
 from contour_control.params import BRIDGE_NODE
@@ -80,11 +80,9 @@ class BridgeNode(LifecycleNode):
         self._clock_msg = Clock()
         self._clock_heard: rc.Heard | None = None
         self._tag: RunTag | None = None
-        self._answer_ns = -1
-        self._answer_label = ""
-        """The tag of an answer to the last state published (its stamp [ns] and the label):
-        our controller's answer is matched by one string comparison; the label is
-        formatted after the publish, while the controller computes its answer."""
+        self._answers = AnswerTags()
+        """The commands' tags, an answer to the last state published expected (formatted
+        after the publish, while the controller computes its answer)."""
         self._timer = None
         self._tick_period_s = 0.0
         self._active = False
@@ -236,9 +234,7 @@ class BridgeNode(LifecycleNode):
     def _on_command(self, msg: Float64MultiArray) -> None:
         if not self._active or self.sequencer is None:
             return
-        dims = msg.layout.dim
-        tag = (self._answer_ns if dims and dims[-1].label == self._answer_label
-               else answered_stamp_ns(dims))
+        tag = self._answers.answered_ns(msg.layout.dim)
         was_paused, run = self.sequencer.paused, self.runs.number
         sample = self.sequencer.on_command(self._now(), msg.data, tag)
         if sample is not None:
@@ -355,8 +351,7 @@ class BridgeNode(LifecycleNode):
         effort[0], effort[1] = sample.effort_nm
         self.state_pub.publish(msg)
         self.max_publish_s = max(self.max_publish_s, time.monotonic() - t_start)
-        self._answer_ns = ns = self.sequencer.stamp_ns
-        self._answer_label = stamp_tag(ns)
+        self._answers.expect(self.sequencer.stamp_ns)
 
     def _publish_diagnostics(self) -> None:
         state = self._state_machine.current_state[1] if hasattr(self, "_state_machine") else ""

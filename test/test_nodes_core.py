@@ -734,6 +734,27 @@ def test_command_tags_name_the_answered_state() -> None:
     assert answered_stamp_ns(dims("joint1,joint2", "stamp_ns=soon")) is None
 
 
+def test_answer_tags_give_what_parsing_gives_with_an_answer_expected() -> None:
+    from std_msgs.msg import MultiArrayDimension
+
+    from contour_control.nodes.joint_input import AnswerTags, answered_stamp_ns, stamp_tag
+
+    def dims(*labels: str) -> list[MultiArrayDimension]:
+        return [MultiArrayDimension(label=label) for label in labels]
+
+    tags = AnswerTags()
+    cases = [dims("joint1,joint2", stamp_tag(5_000_000)),  # the expected answer
+             dims("joint1,joint2", stamp_tag(4_000_000)),  # a late answer
+             dims(stamp_tag(5_000_000), "joint1,joint2"),  # the tag in another dim
+             dims("joint1,joint2"), dims("joint1,joint2", "stamp_ns=soon"), dims()]
+    for expected in (None, 5_000_000, 4_000_000):
+        if expected is not None:
+            tags.expect(expected)
+        assert [tags.answered_ns(d) for d in cases] == [answered_stamp_ns(d) for d in cases]
+        assert [tags.answered_ns(d) for d in cases] == [5_000_000, 4_000_000, 5_000_000,
+                                                        None, None, None]
+
+
 def test_lockstep_sequencer_matches_tagged_answers_to_their_step() -> None:
     from contour_control.nodes.bridge_core import time_ns
 

@@ -102,6 +102,27 @@ def answered_stamp_ns(dims: Sequence[Labelled]) -> int | None:
     return None
 
 
+class AnswerTags:
+    """The answered stamp of commands (:func:`answered_stamp_ns`), with the tag of an answer
+    to the state offered last formatted ahead (:meth:`expect`, after that state is
+    published): our controller's answer is then matched by one string comparison, any
+    other command is parsed."""
+
+    def __init__(self) -> None:
+        self._ns: int | None = None
+        self._label: str | None = None
+
+    def expect(self, stamp_ns: int) -> None:
+        """The state stamped ``stamp_ns`` [ns] was offered: its answer comes next."""
+        self._ns, self._label = stamp_ns, stamp_tag(stamp_ns)
+
+    def answered_ns(self, dims: Sequence[Labelled]) -> int | None:
+        """What :func:`answered_stamp_ns` gives for ``dims``."""
+        if dims and dims[-1].label == self._label:
+            return self._ns
+        return answered_stamp_ns(dims)
+
+
 @dataclass(slots=True)
 class InputCounters:
     """How many messages were accepted and why the others were rejected."""
