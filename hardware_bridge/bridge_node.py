@@ -37,7 +37,7 @@ from contour_control.nodes.bridge_core import (
     LockstepSequencer,
     Runs,
 )
-from contour_control.nodes.controller_node import COMMAND_TOPIC, REFERENCE_TOPIC
+from contour_control.nodes.controller_node import COMMAND_TOPIC, REFERENCE_TOPIC, STATE_TOPIC
 from contour_control.nodes.joint_input import HOLD_PLAN, AnswerTags, RunTag
 from contour_control.nodes.param_files import ParameterSources
 from contour_control.nodes.reference_table import ReferenceTableError, decode
@@ -101,10 +101,13 @@ class BridgeNode(LifecycleNode):
         self.clock_pub = None
         self.diag_pub = rc.watched_publisher(self, rc.DiagnosticArray, "/diagnostics",
                                             rc.DIAGNOSTICS_DEPTH)
+        self.endpoints = rc.Endpoints(self)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
-                                 rc.CONTROL_QOS)
+                                 rc.CONTROL_QOS,
+                                 event_callbacks=self.endpoints.subscribing(COMMAND_TOPIC))
         self.create_subscription(Float64MultiArray, REFERENCE_TOPIC, self._on_reference,
-                                 rc.REFERENCE_QOS)
+                                 rc.REFERENCE_QOS,
+                                 event_callbacks=self.endpoints.subscribing(REFERENCE_TOPIC))
         self.create_timer(self.settings.diagnostics_period_s, self._publish_diagnostics,
                           clock=rc.steady_clock())
         self.create_timer(SOURCE_CHECK_PERIOD_S, self._check_sources, clock=rc.steady_clock())
@@ -123,9 +126,11 @@ class BridgeNode(LifecycleNode):
         self.configure_error = ""
         self.config = config
         self.bridge = Bridge(backend, SafetyLayer(config.safety, config.arm))
-        self.state_pub = self.create_lifecycle_publisher(JointState, "/joint_states",
-                                                         rc.CONTROL_QOS)
-        self.clock_pub = self.create_lifecycle_publisher(Clock, "/clock", rc.CLOCK_QOS)
+        self.state_pub = self.create_lifecycle_publisher(
+            JointState, STATE_TOPIC, rc.CONTROL_QOS,
+            event_callbacks=self.endpoints.publishing(STATE_TOPIC))
+        self.clock_pub = self.create_lifecycle_publisher(
+            Clock, "/clock", rc.CLOCK_QOS, event_callbacks=self.endpoints.publishing("/clock"))
         self._clock_heard = (rc.Heard(self.clock_pub)  # for nodes with use_sim_time
                              if config.mode == "lockstep" and self.settings.publish_clock
                              else None)
@@ -362,6 +367,10 @@ class BridgeNode(LifecycleNode):
                                   "run": self.runs.tag.label() if self.runs.tag else "",
                                   "reference_rejected": self.reference_errors}
         level, message = rc.OK, state
+        incompatible = self.endpoints.check()
+        values["incompatible_endpoints"] = len(incompatible)
+        if incompatible:
+            level, message = rc.WARN, incompatible[0]
         if self.configure_error:
             level, message = rc.ERROR, f"configure failed: {self.configure_error}"
         if self.bridge is not None:

@@ -258,25 +258,29 @@ def test_bridge_does_not_publish_samples_that_are_not_fresh(
 
 def test_watched_topics_add_no_waitables_and_a_mismatch_is_still_reported(
         rclpy_context: Any, ros_executor: Any, ros_helpers: Any) -> None:
-    """/diagnostics and the monitoring topics publish without rclpy's QoS-event handlers
-    (each is a waitable the single-threaded executor polls at every spin); the loop's own
-    topics keep theirs, and a subscriber asking for what a watched topic does not offer
-    still learns it on its side, as ``ros2 topic echo`` and rosbag2 do."""
+    """The controller's and the bridge's endpoints have none of rclpy's QoS-event handlers
+    (each is a waitable the single-threaded executor polls at every spin; rclpy's own
+    /parameter_events publisher keeps its two), and a subscriber asking for what a watched
+    topic does not offer still learns it on its side, as ``ros2 topic echo`` and rosbag2
+    do."""
     import rclpy
     from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.qos import DurabilityPolicy, QoSProfile
     from std_msgs.msg import Float64MultiArray
 
     from contour_control.nodes.controller_node import ControllerNode
+    from hardware_bridge.bridge_node import BridgeNode
 
     controller = ControllerNode(**ros_helpers.node_kwargs(rclpy_context))
-    ros_executor.add_node(controller)
-    handlers = {p.topic_name: len(p.event_handlers) for p in controller.publishers}
-    watched = ["/diagnostics", *(f"/controller_node/{t}" for t in
-                                 ("contour_error", "tracking_error", "adaptive_estimate"))]
-    assert [handlers[t] for t in watched] == [0, 0, 0, 0]
-    assert handlers["/effort_controller/commands"] > 0
-    assert all(s.event_handlers for s in controller.subscriptions)
+    bridge = BridgeNode(**ros_helpers.node_kwargs(rclpy_context))
+    assert bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    for node in (controller, bridge):
+        ros_executor.add_node(node)
+        handled = {e.topic_name for e in (*node.publishers, *node.subscriptions)
+                   if e.event_handlers}
+        assert handled == {"/parameter_events"}, node.get_name()
+        assert len(list(node.waitables)) == 2, node.get_name()
     told: list[Any] = []
     listener = rclpy.create_node("late_joiner", context=rclpy_context)
     listener.create_subscription(  # volatile publisher, transient-local subscriber
@@ -286,6 +290,91 @@ def test_watched_topics_add_no_waitables_and_a_mismatch_is_still_reported(
     ros_executor.add_node(listener)
     assert ros_helpers.spin_until(ros_executor, lambda: bool(told), 10.0)
     assert told[0].last_policy_kind == rclpy.qos.QoSPolicyKind.DURABILITY
+
+
+class Said:
+    """A logger stand-in that keeps the warnings (and drops every other level)."""
+
+    def __init__(self) -> None:
+        self.warnings: list[str] = []
+
+    def warning(self, message: str) -> None:
+        self.warnings.append(message)
+
+    def __getattr__(self, level: str) -> Any:
+        return lambda *_args, **_kwargs: None
+
+
+def test_the_loop_endpoints_report_peers_that_cannot_talk_to_them_once(
+        rclpy_context: Any, ros_executor: Any, ros_helpers: Any,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """What rclpy's default handlers would have said, from the graph: a reliable subscriber
+    of the best-effort states, a volatile publisher of the transient-local reference and a
+    publisher of another type on the command topic are each logged once and counted while
+    they are there; the chain's own endpoints (planner, controller, bridge) match and are
+    not; a peer that leaves is no longer counted."""
+    import rclpy
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from rclpy.qos import QoSProfile
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from contour_control.nodes.controller_node import ControllerNode
+    from contour_control.nodes.planner_node import PlannerNode
+    from hardware_bridge.bridge_node import BridgeNode
+
+    spin = ros_helpers.spin_until
+    nodes = [PlannerNode(**ros_helpers.node_kwargs(rclpy_context)),
+             ControllerNode(**ros_helpers.node_kwargs(rclpy_context)),
+             BridgeNode(**ros_helpers.node_kwargs(rclpy_context))]
+    _, controller, bridge = nodes
+    said = {}
+    for node in nodes:
+        ros_executor.add_node(node)
+        said[node.get_name()] = logger = Said()
+        monkeypatch.setattr(node, "get_logger", lambda logger=logger: logger)
+    assert bridge.endpoints.check() == []  # unconfigured: no state publisher to watch
+    assert bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    spin(ros_executor, lambda: False, 0.5)  # discovery of the chain itself
+    assert controller.endpoints.check() == [] and bridge.endpoints.check() == []
+
+    other = rclpy.Context()  # another participant: Fast DDS keeps one type per topic in one
+    rclpy.init(context=other)
+    stranger = rclpy.create_node("stranger", context=other)
+    stranger.create_subscription(JointState, "/joint_states", lambda _m: None,
+                                 QoSProfile(depth=10))  # reliable
+    volatile = stranger.create_publisher(Float64MultiArray, "/planner_node/reference",
+                                         QoSProfile(depth=1))
+    stranger.create_publisher(Float64, "/effort_controller/commands", QoSProfile(depth=1))
+    try:
+        def seen() -> bool:  # the three, named (the graph may show them before their node)
+            found = bridge.endpoints.check() + controller.endpoints.check()
+            return len(found) == 4 and all("/stranger" in p for p in found)
+
+        assert spin(ros_executor, seen, 10.0)
+        for node in (controller, bridge):
+            node.endpoints.check()
+        warnings = said["bridge_node"].warnings
+        assert len(warnings) == len(set(warnings)), warnings  # each once, though checked again
+        named = [w for w in warnings if "/stranger" in w]
+        assert len(named) == 3
+        assert any(w.startswith("/joint_states: a subscription of /stranger has "
+                                "incompatible QoS (Best effort publisher and reliable "
+                                "subscription)") for w in named)
+        assert any(w.startswith("/planner_node/reference: a publisher of /stranger has "
+                                "incompatible QoS (Volatile publisher and transient local "
+                                "subscription)") for w in named)
+        assert any(w.startswith("/effort_controller/commands: a publisher of /stranger uses "
+                                "std_msgs/msg/Float64, this node std_msgs/msg/Float64MultiArray")
+                   for w in named)
+        assert [w for w in said["controller_node"].warnings if "/stranger" in w] == [
+            w for w in named if w.startswith("/planner_node/reference")]
+        stranger.destroy_publisher(volatile)
+        assert spin(ros_executor, lambda: len(controller.endpoints.check()) == 0, 10.0)
+        assert said["planner_node"].warnings == []
+    finally:
+        stranger.destroy_node()
+        rclpy.shutdown(context=other)
 
 
 def test_heard_asks_the_graph_once_a_period_and_sees_a_change_within_it() -> None:

@@ -30,6 +30,7 @@ from contour_control.params import CONTROLLER_NODE, controller_config
 
 REFERENCE_TOPIC = "/planner_node/reference"
 COMMAND_TOPIC = "/effort_controller/commands"
+STATE_TOPIC = "/joint_states"
 
 
 class ControllerNode(Node):
@@ -64,15 +65,19 @@ class ControllerNode(Node):
         self.stale_ticks = 0
         self._state_triggered = settings.trigger == "state"
 
-        self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
-                                                 rc.COMMAND_QOS)
+        self.endpoints = rc.Endpoints(self)
+        self.command_pub = self.create_publisher(
+            Float64MultiArray, COMMAND_TOPIC, rc.COMMAND_QOS,
+            event_callbacks=self.endpoints.publishing(COMMAND_TOPIC))
         self.commands = rc.CommandPublisher(self.command_pub, self.arm.joint_names)
         self.monitor = rc.MonitorPublishers(self)
         self.diag_pub = rc.watched_publisher(self, rc.DiagnosticArray, "/diagnostics",
                                             rc.DIAGNOSTICS_DEPTH)
-        self.create_subscription(JointState, "/joint_states", self._on_state, rc.CONTROL_QOS)
+        self.create_subscription(JointState, STATE_TOPIC, self._on_state, rc.CONTROL_QOS,
+                                 event_callbacks=self.endpoints.subscribing(STATE_TOPIC))
         self.create_subscription(Float64MultiArray, REFERENCE_TOPIC, self._on_reference,
-                                 rc.REFERENCE_QOS)
+                                 rc.REFERENCE_QOS,
+                                 event_callbacks=self.endpoints.subscribing(REFERENCE_TOPIC))
         if not self._state_triggered:
             self.create_timer(self.period_s, self._on_timer)
         self.create_timer(settings.diagnostics_period_s, self._publish_diagnostics,
@@ -186,6 +191,10 @@ class ControllerNode(Node):
             "reference_rejected": self.reference_errors,
             "timer_ticks_without_new_state": self.stale_ticks,
         }
+        incompatible = self.endpoints.check()
+        values["incompatible_endpoints"] = len(incompatible)
+        if incompatible and level == rc.OK:
+            level, message = rc.WARN, incompatible[0]
         for reason, n in self.mapper.counters.rejected.items():
             values[f"rejected: {reason}"] = n
         for reason, n in c.reasons.items():

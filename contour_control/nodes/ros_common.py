@@ -21,12 +21,19 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSCompatibility,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_check_compatible,
+)
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -81,22 +88,114 @@ DIAGNOSTICS_DEPTH = 10
 """/diagnostics: reliable, keep last 10 (rclpy's default profile of a depth)."""
 
 
+QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
+"""Event callbacks that create none of rclpy's default QoS-event handlers on a publisher."""
+QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
+"""The same for a subscription."""
+
+
 def watched_publisher(node: Node, msg_type: type, topic: str,
                       qos: QoSProfile | int) -> Publisher:
     """A publisher of a topic that only people and recorders watch (/diagnostics, the
-    monitoring topics), without rclpy's default QoS-event handlers.
+    monitoring topics), without rclpy's default QoS-event handlers (see :class:`Endpoints`
+    for their cost). An incompatible subscriber still says so: ``ros2 topic echo``, rosbag2
+    and rqt log incompatible QoS on their own side."""
+    return node.create_publisher(msg_type, topic, qos, event_callbacks=QUIET_PUBLISHER)
 
-    rclpy gives every publisher two handlers (incompatible QoS, incompatible type), and each
-    is a waitable that the SingleThreadedExecutor adds to its wait set and polls at every
-    spin: 7-14 us a handler and spin on the 2-vCPU VM of docs/performance.md, so the eight on
-    the controller's watched topics cost about 100 us per state. An incompatible subscriber
-    still says so: ``ros2 topic echo``, rosbag2 and rqt log incompatible QoS on their own
-    side. The loop's own topics (states, commands, /clock, the reference) keep their
-    handlers.
+
+class Endpoints:
+    """rclpy's default QoS-event handlers of the loop's topics, as a check of the ROS graph.
+
+    rclpy gives every publisher and subscription two handlers (incompatible QoS, incompatible
+    type), and each is a waitable that the SingleThreadedExecutor adds to its wait set and
+    polls at every spin: 6-14 us a handler and spin on the 2-vCPU VM of docs/performance.md,
+    so the eight of the bridge's states, /clock, commands and reference cost it some 50-100 us
+    per state. The loop's endpoints are created without them (:meth:`publishing`,
+    :meth:`subscribing` give the callbacks to create them with) and :meth:`check`, called
+    from the node's diagnostics timer, compares each with the endpoints the graph shows on
+    its topic, as those handlers would: a peer whose QoS cannot match (a reliable
+    subscriber of the best-effort states, a volatile publisher of the transient-local
+    reference) or whose message type differs is logged at WARN once, and counted in the
+    node's diagnostics while it is there. The graph's profiles are compared with each other
+    (rclpy's ``qos_check_compatible``), not with the profile the endpoint was created with,
+    whose default deadline and lease read differently.
     """
-    return node.create_publisher(
-        msg_type, topic, qos,
-        event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+    def __init__(self, node: Node) -> None:
+        self._node = node
+        self._watched: list[tuple[str, bool]] = []
+        """(fully qualified topic, whether this node publishes it)."""
+        self._said: set[tuple[str, tuple[int, ...]]] = set()
+        """(sentence, peer's gid) logged."""
+
+    def publishing(self, topic: str) -> PublisherEventCallbacks:
+        """Watch the subscribers of ``topic`` against this node's publisher of it; returns
+        the event callbacks to create that publisher with."""
+        self._watch(topic, True)
+        return QUIET_PUBLISHER
+
+    def subscribing(self, topic: str) -> SubscriptionEventCallbacks:
+        """Watch the publishers of ``topic`` against this node's subscription of it;
+        returns the event callbacks to create that subscription with."""
+        self._watch(topic, False)
+        return QUIET_SUBSCRIPTION
+
+    def _watch(self, topic: str, publishing: bool) -> None:
+        entry = (self._node.resolve_topic_name(topic), publishing)
+        if entry not in self._watched:  # a lifecycle node creates its publishers again
+            self._watched.append(entry)
+
+    def check(self) -> list[str]:
+        """The peers on the watched topics that cannot talk to this node's endpoint now, one
+        sentence each. Each sentence is also logged at WARN, once per peer (a peer seen
+        before its node's name is known is said again with the name). A topic on which this
+        node has no endpoint now (a lifecycle publisher not configured) is skipped."""
+        node = self._node
+        name, namespace = node.get_name(), node.get_namespace()
+        problems = []
+        for topic, publishing in self._watched:
+            ours = node.get_publishers_info_by_topic if publishing \
+                else node.get_subscriptions_info_by_topic
+            theirs = node.get_subscriptions_info_by_topic if publishing \
+                else node.get_publishers_info_by_topic
+            own = [i for i in ours(topic)
+                   if i.node_name == name and i.node_namespace == namespace]
+            if not own:
+                continue
+            for peer in theirs(topic):
+                problem = mismatch(topic, own[0], peer, publishing)
+                if problem is None:
+                    continue
+                problems.append(problem)
+                key = (problem, tuple(peer.endpoint_gid))  # again once its node is known
+                if key not in self._said:
+                    self._said.add(key)
+                    node.get_logger().warning(problem)
+        return problems
+
+
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+"""The graph's node name of an endpoint whose node is not known (yet)."""
+
+
+def mismatch(topic: str, own: Any, peer: Any, publishing: bool) -> str | None:
+    """Why the graph endpoint ``peer`` cannot talk to this node's ``own`` on ``topic``
+    (``rclpy.topic_endpoint_info.TopicEndpointInfo`` both; ``publishing``: own is the
+    publisher), or None when it can."""
+    role = "subscription" if publishing else "publisher"
+    if peer.node_name == UNKNOWN_NODE:  # discovered before its participant named it
+        who = f"{role} of a node not named yet"
+    else:
+        who = f"{role} of {peer.node_namespace.rstrip('/')}/{peer.node_name}"
+    if peer.topic_type != own.topic_type:
+        return (f"{topic}: a {who} uses {peer.topic_type}, this node {own.topic_type}: "
+                "no messages pass")
+    pub, sub = (own, peer) if publishing else (peer, own)
+    compatibility, reason = qos_check_compatible(pub.qos_profile, sub.qos_profile)
+    if compatibility != QoSCompatibility.ERROR:
+        return None
+    reasons = "; ".join(r.removeprefix("ERROR: ") for r in reason.split(";") if r)
+    return f"{topic}: a {who} has incompatible QoS ({reasons}): no messages pass"
 
 
 HEARD_CHECK_PERIOD_S = 0.1
