@@ -1,13 +1,14 @@
 """What the controller and the bridge add to a bare rclpy ping-pong over DDS, in one run.
 
     scripts/setup-env.sh && .venv/bin/python benchmarks/bench_dds.py [--seconds 1]
-        [--config config/simulation_1khz.yaml] [--repeats 7]
+        [--config config/simulation_1khz.yaml] [--repeats 11]
 
 Run by hand (no test asserts a latency). Discovery stays on localhost; without
 ROS_DOMAIN_ID a free domain is picked (scripts/pick_ros_domain.py).
 
-Two closed loops, run one after the other, alternating ``--repeats`` times, each measured for
-``--seconds`` after one second of settling, by the same passive probe in this process. The
+Two closed loops, run one after the other, alternating ``--repeats`` times (every other
+round in reverse order), each measured for ``--seconds`` after one second of settling, by
+the same passive probe in this process. The
 probe runs no executor: every :data:`PROBE_POLL_S` it takes what its two readers hold,
 serialised (rclpy's ``raw`` take), and decodes it only after the window, so it costs the
 loop's vCPUs little more than DDS's own delivery (an earlier version took every sample
@@ -26,8 +27,9 @@ loop than both loop processes together, which slowed bare and chain alike):
   sub-steps) and the next state is published (/clock and the controller's monitoring topics
   are published only while something subscribes to them: nothing does here).
 
-A window in which the probe lost a state (a gap in the stamps) is measured again, up to
-:data:`MEASURE_ATTEMPTS` times.
+A window in which the probe lost a state (a gap in the stamps) or the bridge tripped (its
+log says "fault latched": then the states come on the wall clock with zero torque, not in
+lockstep) is measured again, up to :data:`MEASURE_ATTEMPTS` times.
 
 Figures, from the DDS source timestamps of the samples the probe receives (when each was
 published, on the one system clock of this machine; the probe's own delivery and
@@ -49,6 +51,7 @@ import signal
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -164,20 +167,21 @@ def _name(process: subprocess.Popen) -> str:
     return args[3] if args[1] == "-c" else Path(args[0]).name.removesuffix("_node")
 
 
-def _processes(setup: str, executor: str, config: Path) -> list[subprocess.Popen]:
-    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+def _processes(setup: str, executor: str, config: Path, log: Any) -> list[subprocess.Popen]:
+    """The setup's processes, their output into the file ``log``."""
+    out = {"stdout": log, "stderr": subprocess.STDOUT}
     if setup == "bare":
-        return [subprocess.Popen([sys.executable, "-c", PING_PONG, role, executor], **quiet)
+        return [subprocess.Popen([sys.executable, "-c", PING_PONG, role, executor], **out)
                 for role in ("pong", "ping")]
     binary = Path(sys.executable).parent
     args = ["--ros-args", "--params-file", str(config), "-p", f"loop.executor:={executor}"]
     return [
-        subprocess.Popen([str(binary / "planner_node"), *args], **quiet),
+        subprocess.Popen([str(binary / "planner_node"), *args], **out),
         subprocess.Popen([str(binary / "controller_node"), *args,
-                          "-p", "controller_node:node.trigger:=state"], **quiet),
+                          "-p", "controller_node:node.trigger:=state"], **out),
         subprocess.Popen([str(binary / "bridge_node"), "--autostart", *args,
                           "-p", "bridge_node:backend.sim.real_time_factor:=0.0",
-                          "-p", "bridge_node:backend.sim.at_end:=run_on"], **quiet),
+                          "-p", "bridge_node:backend.sim.at_end:=run_on"], **out),
     ]
 
 
@@ -189,8 +193,17 @@ def _take_all(subscription: Any, into: list[tuple[int, bytes]]) -> None:
             into.append((taken[1]["source_timestamp"], taken[0]))
 
 
-class ProbeLost(RuntimeError):
-    """The probe missed states in a window (a stamp gap): its figures are not the loop's."""
+class NotTheLoop(RuntimeError):
+    """A window whose figures are not the loop's."""
+
+
+class ProbeLost(NotTheLoop):
+    """The probe missed states in a window (a stamp gap)."""
+
+
+class BridgeTripped(NotTheLoop):
+    """The bridge latched a fault (its log says so): the states came on the wall clock with
+    zero torque, not in lockstep with the commands."""
 
 
 def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
@@ -204,7 +217,8 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
 
     from contour_control.nodes.joint_input import answered_stamp_ns, stamp_ns
 
-    procs = _processes(setup, executor, config)
+    log = tempfile.TemporaryFile()
+    procs = _processes(setup, executor, config, log)
     rclpy.init()
     node = rclpy.create_node("bench_probe")
     qos = QoSProfile(depth=PROBE_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -242,6 +256,12 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
                 p.kill()
         node.destroy_node()
         rclpy.shutdown()
+        log.seek(0)
+        output = log.read().decode(errors="replace")
+        log.close()
+    tripped = [line for line in output.splitlines() if "fault latched" in line]
+    if tripped:
+        raise BridgeTripped(f"{setup} {executor}: {tripped[0]}")
     seen: dict[int, float] = {}
     for t, data in raw[0]:
         if start_ns <= t <= end_ns:
@@ -259,25 +279,26 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
 
 
 MEASURE_ATTEMPTS = 3
-"""Windows tried per round and setup before a probe that keeps losing states ends the run."""
+"""Windows tried per round and setup before a run ends with no window of the loop."""
 
 
 def measure_again(setup: str, executor: str, config: Path, seconds: float) -> Figures:
-    """:func:`measure`, once more (up to :data:`MEASURE_ATTEMPTS` in all) after a window in
-    which the probe lost states, said on the console: on the 2-vCPU VM it at times misses a
-    burst of some hundred states, with the old code and the new alike."""
+    """:func:`measure`, once more (up to :data:`MEASURE_ATTEMPTS` in all) after a window that
+    was not the loop's, said on the console: the probe lost states (on the 2-vCPU VM it at
+    times misses a burst of some hundred, with the old code and the new alike) or the bridge
+    tripped."""
     for attempt in range(1, MEASURE_ATTEMPTS + 1):
         try:
             return measure(setup, executor, config, seconds)
-        except ProbeLost as lost:
+        except NotTheLoop as lost:
             print(f"{lost} (attempt {attempt} of {MEASURE_ATTEMPTS})", flush=True)
-    raise SystemExit(f"{setup} {executor}: the probe lost states in {MEASURE_ATTEMPTS} windows")
+    raise SystemExit(f"{setup} {executor}: no window of the loop in {MEASURE_ATTEMPTS}")
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=1.0)
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--repeats", type=int, default=11)
     parser.add_argument("--config", type=Path, default=REPO / "config" / "simulation_1khz.yaml")
     args = parser.parse_args()
     keep_dds_local()
@@ -285,8 +306,10 @@ def main() -> int:
           f"{os.environ['ROS_DOMAIN_ID']}, load average {os.getloadavg()[0]:.2f}")
     setups = [(setup, kind) for kind in EXECUTORS for setup in ("bare", "chain")]
     runs: dict[tuple[str, str], list[Figures]] = {s: [] for s in setups}
-    for _ in range(args.repeats):
-        for setup, kind in setups:
+    for round_ in range(args.repeats):
+        # every other round in reverse order: a setup's place in the round (on this VM
+        # the one after a chain ran slower in some series) is the same for all on average
+        for setup, kind in setups if round_ % 2 == 0 else reversed(setups):
             runs[setup, kind].append(measure_again(setup, kind, args.config, args.seconds))
     us = 1e6
 
