@@ -311,8 +311,9 @@ def test_the_loop_endpoints_report_peers_that_cannot_talk_to_them_once(
     """What rclpy's default handlers would have said, from the graph: a reliable subscriber
     of the best-effort states, a volatile publisher of the transient-local reference and a
     publisher of another type on the command topic are each logged once and counted while
-    they are there; the chain's own endpoints (planner, controller, bridge) match and are
-    not; a peer that leaves is no longer counted."""
+    they are there; the chain's own endpoints (planner, controller, bridge) match each
+    other; a topic the node has no endpoint on yet (the states of an unconfigured bridge)
+    is not judged; a peer that leaves is no longer counted."""
     import rclpy
     from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.qos import QoSProfile
@@ -333,10 +334,14 @@ def test_the_loop_endpoints_report_peers_that_cannot_talk_to_them_once(
         ros_executor.add_node(node)
         said[node.get_name()] = logger = Said()
         monkeypatch.setattr(node, "get_logger", lambda logger=logger: logger)
-    assert bridge.endpoints.check() == []  # unconfigured: no state publisher to watch
-    assert bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
-    spin(ros_executor, lambda: False, 0.5)  # discovery of the chain itself
-    assert controller.endpoints.check() == [] and bridge.endpoints.check() == []
+
+    def strangers(node: Any) -> list[str]:
+        """Its problems now, each naming the stranger (the graph may show an endpoint
+        before its node's name; peers of other tests may linger in the graph)."""
+        return [p for p in node.endpoints.check() if "/stranger" in p]
+
+    def topics(problems: list[str]) -> set[str]:
+        return {p.split(":")[0] for p in problems}
 
     other = rclpy.Context()  # another participant: Fast DDS keeps one type per topic in one
     rclpy.init(context=other)
@@ -346,14 +351,16 @@ def test_the_loop_endpoints_report_peers_that_cannot_talk_to_them_once(
     volatile = stranger.create_publisher(Float64MultiArray, "/planner_node/reference",
                                          QoSProfile(depth=1))
     stranger.create_publisher(Float64, "/effort_controller/commands", QoSProfile(depth=1))
+    reference, commands = "/planner_node/reference", "/effort_controller/commands"
     try:
-        def seen() -> bool:  # the three, named (the graph may show them before their node)
-            found = bridge.endpoints.check() + controller.endpoints.check()
-            return len(found) == 4 and all("/stranger" in p for p in found)
-
-        assert spin(ros_executor, seen, 10.0)
+        assert spin(ros_executor, lambda: topics(strangers(controller)) == {reference}
+                    and topics(strangers(bridge)) == {reference, commands}, 10.0)
+        assert bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert spin(ros_executor, lambda: len(strangers(bridge)) == 3, 10.0)
         for node in (controller, bridge):
-            node.endpoints.check()
+            chain = [p for p in node.endpoints.check()
+                     if any(f"of /{n}_node " in p for n in ("planner", "controller", "bridge"))]
+            assert chain == []
         warnings = said["bridge_node"].warnings
         assert len(warnings) == len(set(warnings)), warnings  # each once, though checked again
         named = [w for w in warnings if "/stranger" in w]
@@ -361,16 +368,16 @@ def test_the_loop_endpoints_report_peers_that_cannot_talk_to_them_once(
         assert any(w.startswith("/joint_states: a subscription of /stranger has "
                                 "incompatible QoS (Best effort publisher and reliable "
                                 "subscription)") for w in named)
-        assert any(w.startswith("/planner_node/reference: a publisher of /stranger has "
-                                "incompatible QoS (Volatile publisher and transient local "
-                                "subscription)") for w in named)
-        assert any(w.startswith("/effort_controller/commands: a publisher of /stranger uses "
+        assert any(w.startswith(f"{reference}: a publisher of /stranger has incompatible "
+                                "QoS (Volatile publisher and transient local subscription)")
+                   for w in named)
+        assert any(w.startswith(f"{commands}: a publisher of /stranger uses "
                                 "std_msgs/msg/Float64, this node std_msgs/msg/Float64MultiArray")
                    for w in named)
         assert [w for w in said["controller_node"].warnings if "/stranger" in w] == [
-            w for w in named if w.startswith("/planner_node/reference")]
+            w for w in named if w.startswith(reference)]
         stranger.destroy_publisher(volatile)
-        assert spin(ros_executor, lambda: len(controller.endpoints.check()) == 0, 10.0)
+        assert spin(ros_executor, lambda: strangers(controller) == [], 10.0)
         assert said["planner_node"].warnings == []
     finally:
         stranger.destroy_node()
