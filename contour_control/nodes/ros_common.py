@@ -35,6 +35,7 @@ from rclpy.qos import (
     qos_check_compatible,
 )
 from rclpy.signals import SignalHandlerOptions
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from contour_control import schema
@@ -178,10 +179,10 @@ UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 """The graph's node name of an endpoint whose node is not known (yet)."""
 
 
-def mismatch(topic: str, own: Any, peer: Any, publishing: bool) -> str | None:
+def mismatch(topic: str, own: TopicEndpointInfo, peer: TopicEndpointInfo, publishing: bool
+             ) -> str | None:
     """Why the graph endpoint ``peer`` cannot talk to this node's ``own`` on ``topic``
-    (``rclpy.topic_endpoint_info.TopicEndpointInfo`` both; ``publishing``: own is the
-    publisher), or None when it can."""
+    (``publishing``: own is the publisher), or None when it can."""
     role = "subscription" if publishing else "publisher"
     if peer.node_name == UNKNOWN_NODE:  # discovered before its participant named it
         who = f"{role} of a node not named yet"
