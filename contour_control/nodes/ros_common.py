@@ -154,11 +154,11 @@ class Endpoints:
         node = self._node
         name, namespace = node.get_name(), node.get_namespace()
         problems = []
+        publishers, subscriptions = (node.get_publishers_info_by_topic,
+                                     node.get_subscriptions_info_by_topic)
         for topic, publishing in self._watched:
-            ours = node.get_publishers_info_by_topic if publishing \
-                else node.get_subscriptions_info_by_topic
-            theirs = node.get_subscriptions_info_by_topic if publishing \
-                else node.get_publishers_info_by_topic
+            ours, theirs = ((publishers, subscriptions) if publishing
+                            else (subscriptions, publishers))
             own = [i for i in ours(topic)
                    if i.node_name == name and i.node_namespace == namespace]
             if not own:
@@ -570,8 +570,7 @@ class CommandPublisher(RowPublisher):
 
     def publish_answer(self, tau: Sequence[float], answered_ns: int) -> None:
         self._tag.label = stamp_tag(answered_ns)
-        self.msg.data = array("d", tau)
-        self.publisher.publish(self.msg)
+        self.publish(tau)
 
 
 def table_message(table: EncodedTable) -> Float64MultiArray:
