@@ -6,7 +6,7 @@
 Run by hand (no test asserts a latency). Discovery stays on localhost; without
 ROS_DOMAIN_ID a free domain is picked (scripts/pick_ros_domain.py).
 
-Two closed loops, run one after the other, alternating ``--repeats`` times (every other
+Three closed loops, run one after the other, alternating ``--repeats`` times (every other
 round in reverse order), each measured for ``--seconds`` after one second of settling, by
 the same passive probe in this process. The
 probe runs no executor: every :data:`PROBE_POLL_S` it takes what its two readers hold,
@@ -21,6 +21,13 @@ loop than both loop processes together, which slowed bare and chain alike):
   as the controller's commands), and ``ping`` publishes the next state when the answer
   arrives (or after 50 ms without one: a lost sample; one state is in flight at a time).
   Both reuse one message object: the least rclpy lets a Python loop do.
+- **bare+plant**: the same, but before each state ``ping`` integrates the bridge's simulated
+  plant over one loop period with the answer's torque held: the config's plant, sub-steps
+  and friction, by one call of the compiled kernel the simulated rig calls
+  (``contour_control.model.plant.held_steps``; the package imported, its kernels loaded).
+  Its excess over bare is what the plant's arithmetic alone costs the round trip, which no
+  lockstep bridge on a simulated plant can skip (on a rig the bus exchange takes its
+  place); the chain's excess over it is what the nodes add beyond that.
 - **chain**: planner_node, controller_node (``node.trigger: state``) and bridge_node in
   lockstep, unpaced (``backend.sim.real_time_factor: 0``, ``at_end: run_on``): each command
   is applied through the safety layer, the simulated plant advances one period (RK4
@@ -36,8 +43,9 @@ published, on the one system clock of this machine; the probe's own delivery and
 scheduling are not in them): **state -> command** (the command's publication minus that of
 the state it answers, matched by the stamp tag: one DDS hop plus the answering side's
 work) and **round trip** (from one state's publication to the next one's: both hops plus
-both sides' work), p50 and p99; and the chain's excess over bare at each. The issue's
-target is at most 20 % at p50 and p99. Each figure is the median over the rounds of that
+both sides' work), p50 and p99; and the excess of chain over bare, bare+plant over bare
+and chain over bare+plant at each. The issue's target is the chain at most 20 % over bare
+at p50 and p99. Each figure is the median over the rounds of that
 round's percentile (one round the VM stalls does not decide it), and beside it the **CPU
 per loop** of each process (its user + system time over the window, from /proc, divided by
 the round trips): what a process costs.
@@ -69,6 +77,11 @@ PROBE_DEPTH = 1000
 """History depth of the probe's readers: more samples than a loop publishes between two
 polls."""
 PROBE = "probe"
+PLANT = "bare+plant"
+"""The bare ping-pong whose ping integrates the bridge's simulated plant per state (its
+compiled kernel called directly: the arithmetic a lockstep bridge cannot skip)."""
+BARE = ("bare", PLANT)
+SETUPS = (*BARE, "chain")
 STEP_NS = 1_000_000
 """Stamp step of one round trip in both loops (the chain's file runs at 1 kHz) [ns]."""
 
@@ -82,6 +95,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 role, kind = sys.argv[1], sys.argv[2]
+plant_file = sys.argv[3] if len(sys.argv) > 3 else None
 rclpy.init()
 node = rclpy.create_node(f"bare_{role}")
 best_effort = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
@@ -95,19 +109,32 @@ if role == "ping":
     pub = node.create_publisher(JointState, "/joint_states", best_effort)
     k = [0]
     sent = [0.0]
+    x = [0.3, 0.3, 0.0, 0.0]
+    if plant_file:  # the bridge's simulated plant, its compiled kernel alone
+        from contour_control.jit import warm_up
+        from contour_control.model.plant import held_steps
+        from contour_control.params import load_bridge_file
+        warm_up()
+        config = load_bridge_file(plant_file)
+        vector, n = config.build_plant().vector, config.sim.substeps
+        h = config.period_s / n
+        friction = (*config.sim.friction_coulomb_nm, *config.sim.friction_viscous_nm_s_per_rad)
+        x = [*config.sim.initial_position_rad, *config.sim.initial_velocity_rad_s]
 
-    def send():
+    def send(tau=(0.0, 0.0)):
+        if plant_file:  # one loop period with the answer's torque held, as the sim rig
+            x[:] = held_steps(vector, 0.0, k[0] * n, n, h, *x, tau[0], tau[1], *friction)[:4]
         k[0] += 1
         sent[0] = time.monotonic()
         state.header.stamp.sec, state.header.stamp.nanosec = divmod(k[0] * 1_000_000,
                                                                     1_000_000_000)
-        state.position = array("d", (0.3, 0.3))
-        state.velocity = array("d", (0.0, 0.0))
+        state.position = array("d", x[:2])
+        state.velocity = array("d", x[2:])
         state.effort = array("d", (0.0, 0.0))
         pub.publish(state)
 
     node.create_subscription(Float64MultiArray, "/effort_controller/commands",
-                             lambda _m: send(), best_effort)
+                             lambda m: send(m.data), best_effort)
     # restarts the loop after 50 ms without an answer (a lost state), as the bridge offers
     # its state again only after a silence: one state in flight at a time
     node.create_timer(0.05, lambda: send() if time.monotonic() - sent[0] > 0.05 else None)
@@ -170,8 +197,10 @@ def _name(process: subprocess.Popen) -> str:
 def _processes(setup: str, executor: str, config: Path, log: Any) -> list[subprocess.Popen]:
     """The setup's processes, their output into the file ``log``."""
     out = {"stdout": log, "stderr": subprocess.STDOUT}
-    if setup == "bare":
-        return [subprocess.Popen([sys.executable, "-c", PING_PONG, role, executor], **out)
+    if setup in BARE:
+        plant = [str(config)] if setup == PLANT else []
+        return [subprocess.Popen([sys.executable, "-c", PING_PONG, role, executor,
+                                  *(plant if role == "ping" else [])], **out)
                 for role in ("pong", "ping")]
     binary = Path(sys.executable).parent
     args = ["--ros-args", "--params-file", str(config), "-p", f"loop.executor:={executor}"]
@@ -304,7 +333,7 @@ def main() -> int:
     keep_dds_local()
     print(f"{args.seconds:g} s per setup, {args.repeats} rounds, ROS_DOMAIN_ID="
           f"{os.environ['ROS_DOMAIN_ID']}, load average {os.getloadavg()[0]:.2f}")
-    setups = [(setup, kind) for kind in EXECUTORS for setup in ("bare", "chain")]
+    setups = [(setup, kind) for kind in EXECUTORS for setup in SETUPS]
     runs: dict[tuple[str, str], list[Figures]] = {s: [] for s in setups}
     for round_ in range(args.repeats):
         # every other round in reverse order: a setup's place in the round (on this VM
@@ -317,22 +346,24 @@ def main() -> int:
         return statistics.median(f.pct(which, p) for f in runs[key]) * us
 
     print(f"medians over {args.repeats} rounds")
-    print(f"{'':22s} {'loops/s':>8s} | state -> command p50 p99 [us] | round trip p50 p99 [us]"
+    print(f"{'':27s} {'loops/s':>8s} | state -> command p50 p99 [us] | round trip p50 p99 [us]"
           " | CPU per loop [us]")
     for key, rounds in runs.items():
         rate = statistics.median(f.loops_per_s for f in rounds)
         cpu = {name: statistics.median(f.cpu_s[name] / max(len(f.round_trip_s), 1) * us
                                        for f in rounds) for name in rounds[0].cpu_s}
-        print(f"{' '.join(key):22s} {rate:8.0f} | {median(key, 'answer_s', 50):13.0f} "
+        print(f"{' '.join(key):27s} {rate:8.0f} | {median(key, 'answer_s', 50):13.0f} "
               f"{median(key, 'answer_s', 99):5.0f}        | "
               f"{median(key, 'round_trip_s', 50):10.0f} {median(key, 'round_trip_s', 99):5.0f}"
               f" | {', '.join(f'{n} {c:.0f}' for n, c in cpu.items())}")
     for kind in EXECUTORS:
-        for which, name in (("answer_s", "state -> command"), ("round_trip_s", "round trip")):
-            excess = [100.0 * (median(("chain", kind), which, p)
-                               / median(("bare", kind), which, p) - 1.0) for p in (50, 99)]
-            print(f"{kind}: chain over bare, {name}: p50 {excess[0]:+.0f} %, "
-                  f"p99 {excess[1]:+.0f} %")
+        for over, under in (("chain", "bare"), (PLANT, "bare"), ("chain", PLANT)):
+            for which, name in (("answer_s", "state -> command"),
+                                ("round_trip_s", "round trip")):
+                excess = [100.0 * (median((over, kind), which, p)
+                                   / median((under, kind), which, p) - 1.0) for p in (50, 99)]
+                print(f"{kind}: {over} over {under}, {name}: p50 {excess[0]:+.0f} %, "
+                      f"p99 {excess[1]:+.0f} %")
     spread = [f.pct("round_trip_s", 50) * us for f in runs["bare", EXECUTORS[-1]]]
     print(f"bare {EXECUTORS[-1]} round trip p50 per round [us]: "
           f"{', '.join(f'{s:.0f}' for s in spread)} (the machine's own noise)")
