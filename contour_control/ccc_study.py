@@ -36,7 +36,7 @@ import numpy as np
 
 from contour_control.campaign.batch import ReferenceGrid, simulate_runs
 from contour_control.ccc_design import GainDesign, design_gains, joint_loop, schema_bound
-from contour_control.control.factory import JOINT_CONTROLLERS, ControllerConfig
+from contour_control.control.factory import JOINT_CONTROLLERS, LABELS, ControllerConfig
 from contour_control.jit import process_pool
 from contour_control.model.two_link import ModelError, inertia
 from contour_control.params import Config, load_config
@@ -389,7 +389,6 @@ def _steady_errors(runs: Sequence[tuple[Scenario, str, CCCSetting | None, Config
 
 
 # ----------------------------------------------------------------------------- output
-LAW_LABELS = {"pid": "PID", "ntsmc": "NTSMC", "antsmc": "ANTSMC"}
 
 
 def _ratio_text(r: float) -> str:
@@ -406,7 +405,7 @@ def format_study(result: StudyResult, base: Config, scenarios: Sequence[Scenario
     lines = [f"CCC map of {base.source}: steady RMS contour error (t >= {cut:g} s), with CCC "
              "/ without (below 1: CCC helps)"]
     for law in laws:
-        lines += ["", f"{LAW_LABELS.get(law, law)}",
+        lines += ["", f"{LABELS.get(law, law)}",
                   f"{'scenario':<{width}} {'w1, w2 [rad/s]':>15} {'without [m]':>11}{head}"]
         for s in scenarios:
             w = result.bandwidth_rad_s[s, law]
@@ -480,7 +479,7 @@ def main(argv: list[str]) -> int:
         try:
             plot_ccc_map(result.ratios(SCENARIOS, laws, SETTINGS),
                          [s.label for s in SCENARIOS], [c.label for c in SETTINGS],
-                         [LAW_LABELS[law] for law in laws], target,
+                         [LABELS[law] for law in laws], target,
                          f"Where CCC helps: {base.source}")
         except OSError as exc:
             print(f"contour-sim ccc-study: error: cannot write {target}: {exc}",

@@ -13,16 +13,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from contour_control.control.factory import LABELS
 from contour_control.simulation import SimulationResult
 
-LABELS = {
-    "pid": "PID",
-    "ntsmc": "NTSMC",
-    "antsmc": "ANTSMC",
-    "ccc_antsmc": "CCC-ANTSMC",
-    "ccc_pid": "CCC-PID",
-    "ccc_ntsmc": "CCC-NTSMC",
-}
 MAP_SPAN = 100.0
 """The CCC map's colours run from 1 / MAP_SPAN to MAP_SPAN [-]."""
 
