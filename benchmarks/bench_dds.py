@@ -27,7 +27,9 @@ loop than both loop processes together, which slowed bare and chain alike):
   (``contour_control.model.plant.held_steps``; the package imported, its kernels loaded).
   Its excess over bare is what the plant's arithmetic alone costs the round trip, which no
   lockstep bridge on a simulated plant can skip (on a rig the bus exchange takes its
-  place); the chain's excess over it is what the nodes add beyond that.
+  place); the chain's excess over it is what the nodes add beyond that. On the 2-vCPU VM
+  of docs/performance.md that excess moved from -4 to +35 % in three runs, more than the
+  plant costs: there one run does not separate the two.
 - **chain**: planner_node, controller_node (``node.trigger: state``) and bridge_node in
   lockstep, unpaced (``backend.sim.real_time_factor: 0``, ``at_end: run_on``): each command
   is applied through the safety layer, the simulated plant advances one period (RK4
