@@ -92,6 +92,46 @@ def test_the_contour_force_and_the_correction_are_bounded() -> None:
     assert (out[DQ1], out[DQ2]) == (row[DQ1], row[DQ2])
 
 
+@pytest.mark.parametrize("route", ["compiled", "plain"])
+@pytest.mark.parametrize("k", [0.0, 2.0])
+def test_the_reference_correction_stays_bounded_at_a_singular_arm(route: str, k: float) -> None:
+    """Measured states at and near the stretched arm (sin q2 = 0): v = J^-1 n is damped below
+    the margin, so the correction is finite and at most |k eps| |adj(J) n| / w0, and zero
+    where det J is."""
+    row, _ = off_the_line(0.0)
+    limit = 1e-2  # |k eps| is held at 1 cm: the stretched arm is far off the line
+    config = with_ccc(khz_config(), form="reference", reference_gain=k, correction_limit_m=limit)
+    g = make_controller(config, ARM).gains
+    corrected = corrected_reference if route == "compiled" else corrected_reference.py_func
+    n = np.array([-math.sin(THETA), math.cos(THETA)])
+    w0 = config.ccc.singularity_margin * ARM.l1 * ARM.l2
+    for q in ((0.0, 0.0), (0.4, 0.0), (0.4, 1e-9), (0.4, 1e-4), (0.4, 0.02), (0.4, -0.03)):
+        out = corrected(g, G_CCC, arm_at(g, G_MODEL), q[0], q[1], 0.3, -0.2, row)
+        assert np.all(np.isfinite(out)), q
+        j11, j12, j21, j22 = jacobian(ARM, *q)
+        adj_n = np.abs([j22 * n[0] - j12 * n[1], j11 * n[1] - j21 * n[0]])
+        for shift in ((out[Q1] - row[Q1], out[Q2] - row[Q2]),
+                      (out[DQ1] - row[DQ1], out[DQ2] - row[DQ2])):
+            assert np.all(np.abs(shift) <= limit * adj_n / w0 * (1.0 + 1e-12)), q
+        if j11 * j22 - j12 * j21 == 0.0:
+            assert np.array_equal(out, row), q
+    # continuous where the damping starts: just inside and just outside the margin agree
+    q2 = math.asin(config.ccc.singularity_margin)
+    inside, outside = (corrected(g, G_CCC, arm_at(g, G_MODEL), 0.4, q2 * f, 0.3, -0.2, row)
+                       for f in (1.0 - 1e-9, 1.0 + 1e-9))
+    assert inside[Q1] - row[Q1] == pytest.approx(outside[Q1] - row[Q1], rel=1e-6, abs=1e-15)
+    assert inside[Q2] - row[Q2] == pytest.approx(outside[Q2] - row[Q2], rel=1e-6, abs=1e-15)
+
+
+def test_the_reference_form_gives_a_finite_torque_at_the_stretched_arm() -> None:
+    """The law on a measured state where det J = 0 exactly: a torque, not NaN (which the
+    nodes would count and replace by zero torque, dropping the arm for a period)."""
+    row, _ = off_the_line(0.0)
+    config = with_ccc(khz_config(), form="reference", reference_gain=2.0)
+    tau1, tau2, _ = make_controller(config, ARM).evaluate(0.0, (0.0, 0.0), (0.3, -0.2), row)
+    assert math.isfinite(tau1) and math.isfinite(tau2)
+
+
 # --------------------------------------------------------------------------- ramp disturbance
 RAMP_PLANT = Plant(
     uncertainty_scale=0.0,

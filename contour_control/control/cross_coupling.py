@@ -69,11 +69,16 @@ class CrossCouplingGains:
         1.0, doc="form reference: bound of the normal correction |k eps| (the default: "
         "none, the arm reaches 0.4 m)", unit="m",
         gt=0.0, le=10.0, runtime=True)
+    singularity_margin: float = param(
+        0.05, doc="form reference: below this |sin q2| = |det J| / (l1 l2) of the measured "
+        "arm, J^-1 n is damped, to zero at the singularity (the planner keeps the reference "
+        "itself out of it: planner.singularity_margin)", gt=0.0, le=1.0, runtime=True)
 
 
 CCC = Layout(CrossCouplingGains)
-KP, KD, SIGN, FORM, FORCE_LIMIT, REFERENCE_GAIN, CORRECTION_LIMIT = CCC.slots(
-    "kp", "kd", "sign", "form", "force_limit_n", "reference_gain", "correction_limit_m")
+KP, KD, SIGN, FORM, FORCE_LIMIT, REFERENCE_GAIN, CORRECTION_LIMIT, SINGULARITY_MARGIN = (
+    CCC.slots("kp", "kd", "sign", "form", "force_limit_n", "reference_gain",
+              "correction_limit_m", "singularity_margin"))
 
 
 @njit
@@ -108,14 +113,27 @@ def corrected_reference(
     moves the end effector by one metre along n (so [c_x, c_y] J v = 1, eq 45). Against it
     the joint error's contour component is (1 + k) eps: the joint loop drives eps to zero
     with (1 + k) times its own gain. The accelerations q_dd are not changed (they would need
-    d^2 eps/dt^2)."""
+    d^2 eps/dt^2).
+
+    Near a singular arm (|det J| = l1 l2 |sin q2| below w0 = ``singularity_margin`` l1 l2)
+    1 / det J is replaced by det J / w0^2, a damped inverse that is continuous at w0 and
+    zero at the singularity, so the correction stays finite (at most |k eps| |adj(J) n| /
+    w0) where J^-1 n would grow without bound."""
     j11, j12, j21, j22 = jacobian(model, q1, q2)
     x, y = forward_kinematics(model, q1, q2)
     eps, nx, ny = contour_error_row(x, y, r)
     deps = contour_error_rate_row(j11 * w1 + j12 * w2, j21 * w1 + j22 * w2, nx, ny, r)
     det = j11 * j22 - j12 * j21
-    v1 = (j22 * nx - j12 * ny) / det
-    v2 = (j11 * ny - j21 * nx) / det
+    a1 = j22 * nx - j12 * ny  # adj(J) n
+    a2 = j11 * ny - j21 * nx
+    w0 = g[o + SINGULARITY_MARGIN] * model.l1 * model.l2
+    if abs(det) >= w0:
+        v1 = a1 / det
+        v2 = a2 / det
+    else:
+        damped = det / (w0 * w0)
+        v1 = a1 * damped
+        v2 = a2 * damped
     k = g[o + REFERENCE_GAIN]
     limit = g[o + CORRECTION_LIMIT]
     d = k * eps
