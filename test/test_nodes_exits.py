@@ -56,6 +56,42 @@ def test_controller_sends_zero_torque_on_a_signal_before_it_goes(
     assert f"{signal.Signals(sig).name}: shutting down" in log and "Traceback" not in log
 
 
+@pytest.mark.parametrize(("name", "topic", "pre"), [
+    ("bridge_node", "/joint_states", ("--autostart",)),
+    ("controller_node", "/effort_controller/commands", ()),
+])
+def test_a_ctrl_c_typed_again_while_the_node_stops_is_still_a_clean_exit(
+        rclpy_context: Any, ros_executor: Any, ros_subprocess_env: dict[str, str],
+        ros_helpers: Any, name: str, topic: str, pre: tuple[str, ...]) -> None:
+    """Under ``ros2 launch`` a Ctrl-C reaches each node twice (from the terminal and from
+    launch), and users type it again: SIGINT every 2 ms until the node is gone. It stops
+    once, as on one signal: exit 0, no traceback (a signal after Python's own handler was
+    back gave exit -2, "process has died" in launch, and at times a KeyboardInterrupt
+    traceback from the interpreter's exit)."""
+    import rclpy
+
+    probe = rclpy.create_node("double_sigint_probe", context=rclpy_context)
+    ros_executor.add_node(probe)
+    proc = _start(name, ros_subprocess_env, pre=pre)
+    try:
+        assert ros_helpers.spin_until(ros_executor, lambda: probe.count_publishers(topic) > 0,
+                                      30.0), f"{name} never published on {topic}"
+        ros_helpers.spin_until(ros_executor, lambda: False, 0.5)
+        signals = 0
+        deadline = time.monotonic() + 20.0
+        while proc.poll() is None and time.monotonic() < deadline:
+            proc.send_signal(signal.SIGINT)
+            signals += 1
+            time.sleep(0.002)
+        code = proc.wait(10)
+    finally:
+        log = _stop(proc)
+    assert signals > 1, log
+    assert code == 0, log
+    assert "Traceback" not in log and "KeyboardInterrupt" not in log, log
+    assert log.count("SIGINT: shutting down") == 1, log
+
+
 class _LifecycleClient:
     """`ros2 lifecycle get/set /bridge_node` from one client node. A request whose answer
     does not come (Fast DDS can drop a service response sent before the client's reader is

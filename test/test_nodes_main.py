@@ -3,6 +3,7 @@ Ctrl-C shutdown that races the executor (no traceback, exit 0)."""
 
 from __future__ import annotations
 
+import signal
 from typing import Any
 
 import pytest
@@ -10,13 +11,18 @@ import pytest
 
 @pytest.fixture
 def run_node() -> Any:
+    """rc.run_node in this process; it leaves SIGINT and SIGTERM ignored (to the end of a
+    node's process), so the test's own handlers are put back."""
     import rclpy
 
     from contour_control.nodes import ros_common as rc
 
+    previous = {sig: signal.getsignal(sig) for sig in rc.StopSignals.SIGNALS}
     yield rc.run_node
     if rclpy.ok():
         rclpy.shutdown()
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
 
 
 def test_config_error_exits_2_and_a_failed_start_1_and_finish_runs(run_node: Any) -> None:

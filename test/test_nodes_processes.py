@@ -186,7 +186,7 @@ def test_split_nodes_over_dds_and_watchdog_on_controller_death(
         assert "Traceback" not in log, log
         assert ("EventsExecutor" in log) == (executor == "events"), log
         if p is not controller:
-            assert p.returncode in (0, -signal.SIGINT), log
+            assert p.returncode == 0, log
 
 
 MISSPELT = {  # a key of each node's section, misspelt as the fuzz found them ignored

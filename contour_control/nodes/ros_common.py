@@ -371,24 +371,33 @@ class StopSignals:
     send its last message (the controller's zero command), and the finish hook found the
     middleware gone. Here the loop ends, the hook runs with the context still valid, and
     then rclpy shuts down.
+
+    A node gets more than one signal as a rule (a Ctrl-C under ``ros2 launch`` reaches it
+    from the terminal and again from launch, and a Ctrl-C is often typed twice). Once the
+    node is down, :meth:`ignore` makes the rest of the process ignore them: Python's exit
+    puts back the default action of any signal a Python handler catches, and a second
+    SIGINT during the middleware's teardown then killed the process (exit -2, "process has
+    died" in launch, at times a KeyboardInterrupt traceback; SIGTERM -15). An ignored signal
+    stays ignored through the exit; SIGKILL still ends a process that hangs there.
     """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self) -> None:
         self.received: int | None = None
-        self._previous: dict[int, Any] = {}
 
     def install(self) -> None:
         for sig in self.SIGNALS:
-            self._previous[sig] = signal.signal(sig, self._on_signal)
+            signal.signal(sig, self._on_signal)
 
-    def restore(self) -> None:
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
+    def ignore(self) -> None:
+        """Ignore SIGINT and SIGTERM from now on (the node has stopped)."""
+        for sig in self.SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
 
     def _on_signal(self, signum: int, frame: Any) -> None:
-        self.received = signum
+        if self.received is None:
+            self.received = signum
 
 
 SINGLE_THREADED, EVENTS = EXECUTORS
@@ -425,7 +434,9 @@ def run_node(factory: Callable[..., NodeT], name: str, args: list[str] | None = 
         (the controller's zero command, the bridge's zero torque and disable).
 
     The node ends its own run by setting ``requested_exit`` (an exit code) after logging the
-    reason; SIGINT and SIGTERM end it cleanly.
+    reason; SIGINT and SIGTERM end it cleanly, and once it is down they are ignored to the
+    end of the process (:class:`StopSignals`; an in-process caller puts its own handlers
+    back).
 
     Returns
     -------
@@ -489,7 +500,7 @@ def run_node(factory: Callable[..., NodeT], name: str, args: list[str] | None = 
                 executor.shutdown()
             if rclpy.ok():
                 rclpy.shutdown()
-            stop.restore()
+            stop.ignore()
     return code
 
 
