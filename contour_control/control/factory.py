@@ -54,10 +54,10 @@ from contour_control.schema import param, scale_torque_gains
 JOINT_CONTROLLERS = ("pid", "ntsmc", "antsmc")
 CONTROLLER_TYPES = JOINT_CONTROLLERS + tuple(f"ccc_{name}" for name in JOINT_CONTROLLERS)
 PAPER_CONTROLLERS = ("pid", "ntsmc", "antsmc", "ccc_antsmc")
+"""The four rows of the paper's Tables 1 and 2, in order."""
 LABELS = {name: name.upper().replace("CCC_", "CCC-") for name in CONTROLLER_TYPES}
 """The paper's name of each controller type (``ccc_antsmc``: CCC-ANTSMC), for tables and
 figures."""
-"""The four rows of the paper's Tables 1 and 2, in order."""
 PID_LAW = JOINT_CONTROLLERS.index("pid")
 NTSMC_LAW = JOINT_CONTROLLERS.index("ntsmc")
 ANTSMC_LAW = JOINT_CONTROLLERS.index("antsmc")
