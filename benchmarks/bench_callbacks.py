@@ -7,17 +7,19 @@ Run by hand (no test asserts a duration). What bench_dds.py's chain does per loo
 rclpy's own work: planner_node, controller_node (``node.trigger: state``) and bridge_node
 (lockstep, unpaced, ``at_end: run_on``, as in bench_dds.py) are built in this process on
 one context and get the planner's table over DDS (localhost, own domain); then, with no
-executor spinning, the loop is closed by hand: the state the bridge published is handed to
-``ControllerNode._on_state`` (mapper, run tag, ``ControlCore.step``, tagged command,
-monitoring checks) and the command it published to ``BridgeNode._on_command`` (tag,
-sequencer, safety layer, plant step of ten RK4 sub-steps, state message). The two
-publishers of the loop are replaced by stubs that keep the message (rclpy's serialisation
-and DDS write are not in the figures; every other publisher is real and has no
-subscriber). Each callback is timed with ``time.perf_counter_ns`` around the call, and
-from its start to its publish of the loop's message (the stub notes when: what the other
-side of the loop waits for; the bridge checks the state it published after that); a batch
-is ``--steps`` loops, and the figure per callback is the median over the loops of the
-batch with the lowest median (the VM's stalls land in some batches, not in the code).
+executor spinning, the loop is closed by hand: the state the bridge published is handed
+to ``ControllerNode._on_state`` (the sample read, mapper, run tag, ``ControlCore.step``,
+tagged command written, monitoring checks) and the command it published to
+``BridgeNode._on_command`` (the sample read, tag, sequencer, safety layer, plant step of
+ten RK4 sub-steps, state written). The two publishers of the loop are replaced by stubs
+that keep the serialised sample the node publishes (the DDS write is not in the figures;
+the nodes' own writing and reading of the samples, contour_control.nodes.wire, are; every
+other publisher is real and has no subscriber). Each callback is timed with
+``time.perf_counter_ns`` around the call, and from its start to its publish of the loop's
+sample (the stub notes when: what the other side of the loop waits for; the bridge checks
+the state it published after that); a batch is ``--steps`` loops, and the figure per
+callback is the median over the loops of the batch with the lowest median (the VM's stalls
+land in some batches, not in the code).
 ``--profile``: one more batch under cProfile, the top functions by own time per callback.
 ``--cold``: before each callback, untimed, other data is run through the CPU's caches, as
 the other process, the executor and DDS's threads do between two messages of the DDS loop
@@ -51,8 +53,8 @@ FIGURES = ("controller_node._on_state", "  to its command's publish",
 
 
 class Kept:
-    """A publisher stand-in: keeps the last message published (rclpy would serialise it)
-    and when it was published (``time.perf_counter_ns``)."""
+    """A publisher stand-in: keeps the last sample published (serialised, as the loop's
+    nodes publish it) and when it was published (``time.perf_counter_ns``)."""
 
     def __init__(self) -> None:
         self.msg: Any = None

@@ -20,16 +20,12 @@ loop than both loop processes together, which slowed bare and chain alike):
   with a ``std_msgs/Float64MultiArray`` tagged with the state's stamp (reliable keep-last 1
   as the controller's commands), and ``ping`` publishes the next state when the answer
   arrives (or after 50 ms without one: a lost sample; one state is in flight at a time).
-  Both reuse one message object: the least rclpy lets a Python loop do.
-- **bare+plant**: the same, but before each state ``ping`` integrates the bridge's simulated
-  plant over one loop period with the answer's torque held: the config's plant, sub-steps
-  and friction, by one call of the compiled kernel the simulated rig calls
-  (``contour_control.model.plant.held_steps``; the package imported, its kernels loaded).
-  Its excess over bare is what the plant's arithmetic alone costs the round trip, which no
-  lockstep bridge on a simulated plant can skip (on a rig the bus exchange takes its
-  place); the chain's excess over it is what the nodes add beyond that. On the 2-vCPU VM
-  of docs/performance.md that excess moved from -4 to +35 % in three runs, more than the
-  plant costs: there one run does not separate the two.
+  Both reuse one message object: the least rclpy's messages let a Python loop do.
+- **bare-raw**: the same loop on serialised samples, as the nodes take and publish them:
+  both take raw (``raw=True``) and publish bytes, written and read by the package's codec
+  (``contour_control.nodes.wire``: ``ping`` reads the answer's torques, ``pong`` the
+  state's stamp). Against bare it shows what rclpy's message conversion costs a round trip;
+  the chain's excess over it is what the nodes' own work adds.
 - **chain**: planner_node, controller_node (``node.trigger: state``) and bridge_node in
   lockstep, unpaced (``backend.sim.real_time_factor: 0``, ``at_end: run_on``): each command
   is applied through the safety layer, the simulated plant advances one period (RK4
@@ -45,8 +41,8 @@ published, on the one system clock of this machine; the probe's own delivery and
 scheduling are not in them): **state -> command** (the command's publication minus that of
 the state it answers, matched by the stamp tag: one DDS hop plus the answering side's
 work) and **round trip** (from one state's publication to the next one's: both hops plus
-both sides' work), p50 and p99; and the excess of chain over bare, bare+plant over bare
-and chain over bare+plant at each. The issue's target is the chain at most 20 % over bare
+both sides' work), p50 and p99; and the excess of chain over bare, bare-raw over bare
+and chain over bare-raw at each. The issue's target is the chain at most 20 % over bare
 at p50 and p99. Each figure is the median over the rounds of that
 round's percentile (one round the VM stalls does not decide it), and beside it the **CPU
 per loop** of each process (its user + system time over the window, from /proc, divided by
@@ -79,10 +75,9 @@ PROBE_DEPTH = 1000
 """History depth of the probe's readers: more samples than a loop publishes between two
 polls."""
 PROBE = "probe"
-PLANT = "bare+plant"
-"""The bare ping-pong whose ping integrates the bridge's simulated plant per state (its
-compiled kernel called directly: the arithmetic a lockstep bridge cannot skip)."""
-BARE = ("bare", PLANT)
+RAW = "bare-raw"
+"""The bare ping-pong on serialised samples (the nodes' codec, contour_control.nodes.wire)."""
+BARE = ("bare", RAW)
 SETUPS = (*BARE, "chain")
 STEP_NS = 1_000_000
 """Stamp step of one round trip in both loops (the chain's file runs at 1 kHz) [ns]."""
@@ -96,63 +91,73 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-role, kind = sys.argv[1], sys.argv[2]
-plant_file = sys.argv[3] if len(sys.argv) > 3 else None
+role, kind, raw = sys.argv[1], sys.argv[2], sys.argv[3] == "raw"
 rclpy.init()
 node = rclpy.create_node(f"bare_{role}")
 best_effort = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
 reliable = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
+FRAME, NAMES = "run=1 t0=0 plan=000000000000", ("joint1", "joint2")
+if raw:  # serialised samples, the nodes' codec
+    from contour_control.nodes.joint_input import stamp_ns, stamp_tag
+    from contour_control.nodes.wire import (JointStateWriter, MultiArrayWriter,
+                                            decode_joint_state, decode_multiarray)
 if role == "ping":
-    state = JointState()
-    state.name = ["joint1", "joint2"]
-    state.header.frame_id = "run=1 t0=0 plan=000000000000"
     pub = node.create_publisher(JointState, "/joint_states", best_effort)
     k = [0]
     sent = [0.0]
-    x = [0.3, 0.3, 0.0, 0.0]
-    if plant_file:  # the bridge's simulated plant, its compiled kernel alone
-        from contour_control.jit import warm_up
-        from contour_control.model.plant import held_steps
-        from contour_control.params import load_bridge_file
-        warm_up()
-        config = load_bridge_file(plant_file)
-        vector, n = config.build_plant().vector, config.sim.substeps
-        h = config.period_s / n
-        friction = (*config.sim.friction_coulomb_nm, *config.sim.friction_viscous_nm_s_per_rad)
-        x = [*config.sim.initial_position_rad, *config.sim.initial_velocity_rad_s]
+    if raw:
+        states = JointStateWriter(NAMES, FRAME)
 
-    def send(tau=(0.0, 0.0)):
-        if plant_file:  # one loop period with the answer's torque held, as the sim rig
-            x[:] = held_steps(vector, 0.0, k[0] * n, n, h, *x, tau[0], tau[1], *friction)[:4]
+        def publish(ns):
+            pub.publish(states.encode(ns, (0.3, 0.3), (0.0, 0.0), (0.0, 0.0)))
+    else:
+        state = JointState()
+        state.name = list(NAMES)
+        state.header.frame_id = FRAME
+
+        def publish(ns):
+            state.header.stamp.sec, state.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            state.position = array("d", (0.3, 0.3))
+            state.velocity = array("d", (0.0, 0.0))
+            state.effort = array("d", (0.0, 0.0))
+            pub.publish(state)
+
+    def send():
         k[0] += 1
         sent[0] = time.monotonic()
-        state.header.stamp.sec, state.header.stamp.nanosec = divmod(k[0] * 1_000_000,
-                                                                    1_000_000_000)
-        state.position = array("d", x[:2])
-        state.velocity = array("d", x[2:])
-        state.effort = array("d", (0.0, 0.0))
-        pub.publish(state)
+        publish(k[0] * 1_000_000)
 
-    node.create_subscription(Float64MultiArray, "/effort_controller/commands",
-                             lambda m: send(m.data), best_effort)
+    def answered(m):
+        tau = decode_multiarray(m).data if raw else m.data  # the answer's torques read
+        send()
+
+    node.create_subscription(Float64MultiArray, "/effort_controller/commands", answered,
+                             best_effort, raw=raw)
     # restarts the loop after 50 ms without an answer (a lost state), as the bridge offers
     # its state again only after a silence: one state in flight at a time
     node.create_timer(0.05, lambda: send() if time.monotonic() - sent[0] > 0.05 else None)
 else:
-    command = Float64MultiArray()
-    command.layout.dim = [MultiArrayDimension(label="joint1,joint2", size=2, stride=2),
-                          MultiArrayDimension(label="stamp_ns=0", size=1, stride=1)]
     pub = node.create_publisher(Float64MultiArray, "/effort_controller/commands", reliable)
+    if raw:
+        commands = MultiArrayWriter(NAMES)
 
-    def answer(m):
-        command.layout.dim[1].label = (
-            f"stamp_ns={m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec}")
-        command.data = array("d", (0.1, 0.05))
-        pub.publish(command)
+        def answer(data):
+            s = decode_joint_state(data)
+            pub.publish(commands.encode((0.1, 0.05), stamp_tag(stamp_ns(s.sec, s.nanosec))))
+    else:
+        command = Float64MultiArray()
+        command.layout.dim = [MultiArrayDimension(label=",".join(NAMES), size=2, stride=2),
+                              MultiArrayDimension(label="stamp_ns=0", size=1, stride=1)]
 
-    node.create_subscription(JointState, "/joint_states", answer, best_effort)
+        def answer(m):
+            command.layout.dim[1].label = (
+                f"stamp_ns={m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec}")
+            command.data = array("d", (0.1, 0.05))
+            pub.publish(command)
+
+    node.create_subscription(JointState, "/joint_states", answer, best_effort, raw=raw)
 if kind == "events":
     from rclpy.experimental import EventsExecutor
     executor = EventsExecutor()
@@ -165,7 +170,6 @@ try:  # as run_node spins our nodes
 except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
     pass
 '''
-
 
 @dataclass
 class Figures:
@@ -200,9 +204,8 @@ def _processes(setup: str, executor: str, config: Path, log: Any) -> list[subpro
     """The setup's processes, their output into the file ``log``."""
     out = {"stdout": log, "stderr": subprocess.STDOUT}
     if setup in BARE:
-        plant = [str(config)] if setup == PLANT else []
         return [subprocess.Popen([sys.executable, "-c", PING_PONG, role, executor,
-                                  *(plant if role == "ping" else [])], **out)
+                                  "raw" if setup == RAW else "messages"], **out)
                 for role in ("pong", "ping")]
     binary = Path(sys.executable).parent
     args = ["--ros-args", "--params-file", str(config), "-p", f"loop.executor:={executor}"]
@@ -302,7 +305,8 @@ def measure(setup: str, executor: str, config: Path, seconds: float) -> Figures:
     if not seen or len(seen) != (max(seen) - min(seen)) // STEP_NS + 1:
         # both loops step 1 ms of stamp per round trip: a gap is a sample the probe lost
         raise ProbeLost(f"{setup} {executor}: the probe lost states in the window")
-    tags = ((t, answered_stamp_ns(deserialize_message(data, Float64MultiArray).layout.dim))
+    tags = ((t, answered_stamp_ns(
+        [d.label for d in deserialize_message(data, Float64MultiArray).layout.dim]))
             for t, data in raw[1] if start_ns <= t <= end_ns)
     answer = [t * 1e-9 - seen[tag] for t, tag in tags if tag in seen]
     round_trip = [seen[ns + STEP_NS] - t for ns, t in seen.items() if ns + STEP_NS in seen]
@@ -359,7 +363,7 @@ def main() -> int:
               f"{median(key, 'round_trip_s', 50):10.0f} {median(key, 'round_trip_s', 99):5.0f}"
               f" | {', '.join(f'{n} {c:.0f}' for n, c in cpu.items())}")
     for kind in EXECUTORS:
-        for over, under in (("chain", "bare"), (PLANT, "bare"), ("chain", PLANT)):
+        for over, under in (("chain", "bare"), (RAW, "bare"), ("chain", RAW)):
             for which, name in (("answer_s", "state -> command"),
                                 ("round_trip_s", "round trip")):
                 excess = [100.0 * (median((over, kind), which, p)

@@ -5,7 +5,9 @@ configure builds the backend and opens it (no power); activate enables the actua
 zero torque, arms the safety layer, starts a run and starts publishing ``/joint_states``;
 deactivate writes zero torque and disables; cleanup closes the backend; shutdown does
 whatever of these is still needed, so the actuators always end disabled with zero torque.
-Commands on ``/effort_controller/commands`` go through the safety layer: watchdog, torque
+Both loop topics are taken and published serialised (contour_control.nodes.wire; a sample
+that does not parse is a command without torque). Commands on
+``/effort_controller/commands`` go through the safety layer: watchdog, torque
 clamp, position limits and, against the planner's reference that the bridge follows itself
 (``/planner_node/reference``), the following and contour errors
 (contour_control.nodes.bridge_core). A second publisher on the command topic trips it too.
@@ -21,7 +23,6 @@ from __future__ import annotations
 
 import sys
 import time
-from array import array
 from typing import Any
 
 import rclpy
@@ -32,6 +33,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from contour_control.nodes import ros_common as rc
+from contour_control.nodes import wire
 from contour_control.nodes.bridge_core import (
     FreeRunSequencer,
     LockstepSequencer,
@@ -69,14 +71,8 @@ class BridgeNode(LifecycleNode):
         self.sequencer: LockstepSequencer | FreeRunSequencer | None = None
         self.runs = Runs()
         self.joint_names = tuple(self.params["arm"].joint_names)
-        self._state_msg = msg = JointState()
-        msg.name = list(self.joint_names)
-        for field in ("position", "velocity", "effort"):
-            setattr(msg, field, array("d", (0.0, 0.0)))  # the setter keeps a copy
-        self._arrays = (msg.position, msg.velocity, msg.effort)
-        """The state message's own position, velocity and effort arrays, refilled in place
-        per state."""
-        self._stamp = msg.header.stamp
+        self._states = wire.JointStateWriter(self.joint_names)
+        """The states, serialised (their frame_id set once per run)."""
         self._clock_msg = Clock()
         self._clock_heard: rc.Heard | None = None
         self._tag: RunTag | None = None
@@ -104,7 +100,8 @@ class BridgeNode(LifecycleNode):
         self.endpoints = rc.Endpoints(self)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
                                  rc.CONTROL_QOS,
-                                 event_callbacks=self.endpoints.subscribing(COMMAND_TOPIC))
+                                 event_callbacks=self.endpoints.subscribing(COMMAND_TOPIC),
+                                 raw=True)  # taken serialised: contour_control.nodes.wire
         self.create_subscription(Float64MultiArray, REFERENCE_TOPIC, self._on_reference,
                                  rc.REFERENCE_QOS,
                                  event_callbacks=self.endpoints.subscribing(REFERENCE_TOPIC))
@@ -236,12 +233,16 @@ class BridgeNode(LifecycleNode):
             if sample is not None:
                 self._publish(sample)
 
-    def _on_command(self, msg: Float64MultiArray) -> None:
+    def _on_command(self, data: bytes) -> None:
         if not self._active or self.sequencer is None:
             return
-        tag = self._answers.answered_ns(msg.layout.dim)
+        try:
+            command = rc.multiarray_fields(data)
+            tau, tag = command.data, self._answers.answered_ns(command.labels)
+        except wire.WireError:  # no torque: refused by the safety layer as a wrong length
+            tau, tag = (), None
         was_paused, run = self.sequencer.paused, self.runs.number
-        sample = self.sequencer.on_command(self._now(), msg.data, tag)
+        sample = self.sequencer.on_command(self._now(), tau, tag)
         if sample is not None:
             self._publish(sample)  # first: the state is what the controller waits for
             if isinstance(self.sequencer, LockstepSequencer):
@@ -341,22 +342,19 @@ class BridgeNode(LifecycleNode):
             self.invalid_samples += 1
             return
         t_start = time.monotonic()
-        msg = self._state_msg  # one message, refilled in place (rclpy serialises on publish)
-        stamp = self._stamp
-        stamp.sec, stamp.nanosec = divmod(self.sequencer.stamp_ns, 1_000_000_000)
+        stamp_ns = self.sequencer.stamp_ns
         if self._clock_heard is not None and self._clock_heard():
-            self._clock_msg.clock = stamp
+            clock = self._clock_msg.clock
+            clock.sec, clock.nanosec = divmod(stamp_ns, 1_000_000_000)
             self.clock_pub.publish(self._clock_msg)
         tag = self.runs.tag
         if tag is not self._tag:  # the label is formatted once per run
-            self._tag, msg.header.frame_id = tag, tag.label()
-        position, velocity, effort = self._arrays
-        position[0], position[1] = sample.position_rad
-        velocity[0], velocity[1] = sample.velocity_rad_s
-        effort[0], effort[1] = sample.effort_nm
-        self.state_pub.publish(msg)
+            self._tag = tag
+            self._states.set_frame(tag.label())
+        self.state_pub.publish(self._states.encode(stamp_ns, sample.position_rad,
+                                                   sample.velocity_rad_s, sample.effort_nm))
         self.max_publish_s = max(self.max_publish_s, time.monotonic() - t_start)
-        self._answers.expect(self.sequencer.stamp_ns)
+        self._answers.expect(stamp_ns)
 
     def _publish_diagnostics(self) -> None:
         state = self._state_machine.current_state[1] if hasattr(self, "_state_machine") else ""

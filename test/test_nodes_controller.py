@@ -223,7 +223,7 @@ def test_controller_commands_reach_a_reliable_subscriber_tagged_with_the_state(
     for i, t in enumerate((0.0, 0.001, 0.001)):
         probe.send(["joint1", "joint2"], [0.3, 0.3], [0.0, 0.0], t)
         assert spin(ros_executor, lambda i=i: len(reliable) >= i + 1, 5.0)
-    tags = [answered_stamp_ns(m.layout.dim) for m in reliable]
+    tags = [answered_stamp_ns([d.label for d in m.layout.dim]) for m in reliable]
     assert tags == [0, 1_000_000, 1_000_000]
     assert list(reliable[2].data) == list(reliable[1].data)
     assert [len(m.data) for m in reliable] == [2, 2, 2]  # forward-command layout: 2 torques
@@ -476,3 +476,67 @@ def test_a_monitoring_subscriber_that_joins_or_leaves_is_seen_within_the_check_p
     spin(ros_executor, lambda: False, HEARD_CHECK_PERIOD_S)
     states(5)
     assert len(published) == 5
+
+
+def test_samples_that_do_not_parse_are_refused_and_counted(
+        rclpy_context: Any, ros_executor: Any, ros_helpers: Any) -> None:
+    """Both loop topics are taken serialised. Bytes that are not a sample of the topic's
+    type (published raw: any node can, rclpy does not check them) are refused and counted:
+    the controller sends no command for such a state, the bridge takes such a command as
+    one without torque (rejected by the safety layer, no trip); each goes on with the next
+    good sample. (Taken as messages, such a sample never reached the nodes' callbacks and
+    was not counted.)"""
+    import rclpy
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from contour_control.nodes import ros_common as rc
+    from contour_control.nodes.controller_node import ControllerNode
+    from contour_control.nodes.joint_input import MALFORMED
+    from contour_control.nodes.planner_node import PlannerNode
+    from hardware_bridge.bridge_node import BridgeNode
+
+    spin = ros_helpers.spin_until
+    garbage = (b"\x00\x01\x00\x00\x07", b"\x00\x01\x00\x00" + b"\xff" * 40)
+    feeder = rclpy.create_node("feeder", context=rclpy_context)
+    commands: list[bytes] = []
+    feeder.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                               commands.append, 100, raw=True)
+    states = feeder.create_publisher(JointState, "/joint_states", rc.CONTROL_QOS)
+    controller = ControllerNode(**ros_helpers.node_kwargs(rclpy_context))
+    planner = PlannerNode(**ros_helpers.node_kwargs(rclpy_context))
+    for node in (feeder, controller, planner):
+        ros_executor.add_node(node)
+    assert spin(ros_executor, lambda: controller.core.reference is not None, 10.0)
+    assert spin(ros_executor, lambda: states.get_subscription_count() == 1, 5.0)
+    for i, sample in enumerate(garbage):
+        states.publish(sample)
+        assert spin(ros_executor, lambda i=i: controller.mapper.counters.rejected.get(
+            MALFORMED) == i + 1, 5.0)
+    spin(ros_executor, lambda: False, 0.1)
+    assert commands == []
+    states.publish(JointState(name=["joint1", "joint2"], position=[0.3, 0.3],
+                              velocity=[0.0, 0.0]))
+    assert spin(ros_executor, lambda: len(commands) == 1, 5.0)
+    fields = rc.multiarray_fields(commands[0])
+    assert len(fields.data) == 2 and all(math.isfinite(v) for v in fields.data)
+    for node in (controller, planner):
+        ros_executor.remove_node(node)
+        node.destroy_node()
+
+    bridge = BridgeNode(**ros_helpers.node_kwargs(rclpy_context))  # lockstep sim
+    ros_executor.add_node(bridge)
+    sent = feeder.create_publisher(Float64MultiArray, "/effort_controller/commands",
+                                   rc.COMMAND_QOS)
+    assert bridge.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    assert bridge.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    assert spin(ros_executor, lambda: sent.get_subscription_count() == 2, 5.0)
+    safety = bridge.bridge.safety.counters
+    for i, sample in enumerate(garbage):
+        sent.publish(sample)
+        assert spin(ros_executor, lambda i=i: safety.commands_rejected == i + 1, 5.0)
+    assert bridge.sequencer.counters.steps == 0 and bridge.bridge.fault is None
+    sent.publish(rc.multiarray(["joint1", "joint2"], (0.0, 0.0)))  # untagged: the answer
+    assert spin(ros_executor, lambda: bridge.sequencer.counters.steps == 1, 5.0)
+    assert bridge.bridge.fault is None and safety.commands_accepted == 1

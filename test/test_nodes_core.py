@@ -719,12 +719,10 @@ def test_nodes_helpers_do_not_import_rclpy() -> None:
 
 
 def test_command_tags_name_the_answered_state() -> None:
-    from std_msgs.msg import MultiArrayDimension
-
     from contour_control.nodes.joint_input import answered_stamp_ns, stamp_ns, stamp_tag
 
-    def dims(*labels: str) -> list[MultiArrayDimension]:
-        return [MultiArrayDimension(label=label) for label in labels]
+    def dims(*labels: str) -> list[str]:
+        return list(labels)
 
     ns = stamp_ns(3, 250_000_000)
     assert ns == 3_250_000_000
@@ -735,12 +733,10 @@ def test_command_tags_name_the_answered_state() -> None:
 
 
 def test_answer_tags_give_what_parsing_gives_with_an_answer_expected() -> None:
-    from std_msgs.msg import MultiArrayDimension
-
     from contour_control.nodes.joint_input import AnswerTags, answered_stamp_ns, stamp_tag
 
-    def dims(*labels: str) -> list[MultiArrayDimension]:
-        return [MultiArrayDimension(label=label) for label in labels]
+    def dims(*labels: str) -> list[str]:
+        return list(labels)
 
     tags = AnswerTags()
     cases = [dims("joint1,joint2", stamp_tag(5_000_000)),  # the expected answer

@@ -1,7 +1,8 @@
 """controller_node: the configured controller between /joint_states and the torque command.
 
 A thin rclpy shell over :class:`~contour_control.nodes.control_core.ControlCore`: it turns
-JointState messages into (q, dq) with :class:`JointStateMapper`, runs one step on every new
+JointState samples (taken serialised, :mod:`~contour_control.nodes.wire`) into (q, dq) with
+:class:`JointStateMapper`, runs one step on every new
 state (``node.trigger: state``) or on a timer (``timer``), and publishes the torques on
 ``/effort_controller/commands`` plus the monitoring topics. Gains are runtime parameters:
 a change is validated by the lead's loader (rejected with its message, old gains kept) and
@@ -23,9 +24,10 @@ from contour_control.control.factory import ControllerConfig
 from contour_control.model.two_link import ModelError
 from contour_control.nodes import ros_common as rc
 from contour_control.nodes.control_core import ControlCore, StepOutput
-from contour_control.nodes.joint_input import HOLD_PLAN, JointStateMapper, RunTag
+from contour_control.nodes.joint_input import HOLD_PLAN, MALFORMED, JointStateMapper, RunTag
 from contour_control.nodes.param_files import ParameterSources
 from contour_control.nodes.reference_table import ReferenceTableError, decode
+from contour_control.nodes.wire import WireError
 from contour_control.params import CONTROLLER_NODE, controller_config
 
 REFERENCE_TOPIC = "/planner_node/reference"
@@ -74,7 +76,8 @@ class ControllerNode(Node):
         self.diag_pub = rc.watched_publisher(self, rc.DiagnosticArray, "/diagnostics",
                                             rc.DIAGNOSTICS_DEPTH)
         self.create_subscription(JointState, STATE_TOPIC, self._on_state, rc.CONTROL_QOS,
-                                 event_callbacks=self.endpoints.subscribing(STATE_TOPIC))
+                                 event_callbacks=self.endpoints.subscribing(STATE_TOPIC),
+                                 raw=True)  # taken serialised: contour_control.nodes.wire
         self.create_subscription(Float64MultiArray, REFERENCE_TOPIC, self._on_reference,
                                  rc.REFERENCE_QOS,
                                  event_callbacks=self.endpoints.subscribing(REFERENCE_TOPIC))
@@ -102,16 +105,19 @@ class ControllerNode(Node):
             f"reference: {len(table)} samples every {table.period_s:g} s, "
             f"{table.duration_s:g} s long")
 
-    def _on_state(self, msg: JointState) -> None:
-        header = msg.header
-        stamp = header.stamp
-        converted = self.mapper.convert(msg.name, msg.position, msg.velocity, stamp.sec,
-                                        stamp.nanosec)
+    def _on_state(self, data: bytes) -> None:
+        try:
+            state = rc.joint_state_fields(data)
+        except WireError:
+            self.mapper.reject(MALFORMED)
+            return
+        converted = self.mapper.convert(state.name, state.position, state.velocity,
+                                        state.sec, state.nanosec)
         if converted is None:
             return
         # The stamp is the sample time, taken as it is: a lockstep run starts at exactly 0.
         ns, q, dq = converted
-        frame = header.frame_id
+        frame = state.frame_id
         if frame != self._frame:  # parsed once per run, not per state
             self._frame, self._run = frame, RunTag.parse(frame)
         self._latest = (ns, q, dq, self._run)
@@ -213,7 +219,7 @@ class ControllerNode(Node):
 
     def publish_zero(self) -> None:
         """Command zero torque once, untagged (used on shutdown)."""
-        self.command_pub.publish(rc.multiarray(self.arm.joint_names, (0.0, 0.0)))
+        self.commands.publish_zero()
 
 
 ZERO_ACK_TIMEOUT_S = 1.0

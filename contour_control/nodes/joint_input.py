@@ -27,7 +27,6 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
 
 STAMP_TAG = "stamp_ns="
 """Label prefix of the command dimension that names the answered state's stamp."""
@@ -43,6 +42,9 @@ command, so our controller sends none and the scenario starts when the reference
 HOLD_PLAN = "hold"
 """``plan`` of a free-run tag while the bridge has no reference: the plant runs on its own
 time, so our controller holds the arm at the position of the run's first state."""
+MALFORMED = "malformed message"
+"""The reason a sample that does not parse as its type is refused
+(:class:`~contour_control.nodes.wire.WireError`)."""
 _RUN_TAG = re.compile(r"run=(\d{1,18}) t0=(\d{1,19}) plan=([0-9a-f]{12}|none|hold)")
 
 
@@ -83,17 +85,10 @@ def stamp_tag(answered_ns: int) -> str:
     return f"{STAMP_TAG}{answered_ns}"
 
 
-class Labelled(Protocol):
-    """A ``std_msgs/MultiArrayDimension``, as far as the command tag is concerned."""
-
-    label: str
-
-
-def answered_stamp_ns(dims: Sequence[Labelled]) -> int | None:
-    """The answered state's stamp [ns] from a command's ``layout.dim``; None when untagged
-    or the tag is malformed."""
-    for dim in dims:
-        label = dim.label
+def answered_stamp_ns(labels: Sequence[str]) -> int | None:
+    """The answered state's stamp [ns] from the labels of a command's ``layout.dim``; None
+    when untagged or the tag is malformed."""
+    for label in labels:
         if label.startswith(STAMP_TAG):
             try:
                 return int(label[len(STAMP_TAG):])
@@ -116,11 +111,11 @@ class AnswerTags:
         """The state stamped ``stamp_ns`` [ns] was offered: its answer comes next."""
         self._ns, self._label = stamp_ns, stamp_tag(stamp_ns)
 
-    def answered_ns(self, dims: Sequence[Labelled]) -> int | None:
-        """What :func:`answered_stamp_ns` gives for ``dims``."""
-        if dims and dims[-1].label == self._label:
+    def answered_ns(self, labels: Sequence[str]) -> int | None:
+        """What :func:`answered_stamp_ns` gives for ``labels``."""
+        if labels and labels[-1] == self._label:
             return self._ns
-        return answered_stamp_ns(dims)
+        return answered_stamp_ns(labels)
 
 
 @dataclass(slots=True)

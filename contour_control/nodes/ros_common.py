@@ -34,11 +34,14 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_check_compatible,
 )
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from contour_control import schema
+from contour_control.nodes import wire
 from contour_control.nodes.control_core import (
     ADAPTIVE_FIELDS,
     CONTOUR_FIELDS,
@@ -569,19 +572,53 @@ class RowPublisher:
         self.publisher.publish(self.msg)
 
 
-class CommandPublisher(RowPublisher):
+class CommandPublisher:
     """Torque commands (ros2_control forward-command layout), each tagged with the stamp
     [ns] of the state it answers: dims ``joint names`` (size 2) x ``stamp_ns=<ns>`` (size
-    1); one message object, as :class:`RowPublisher`."""
+    1), published serialised (:class:`~contour_control.nodes.wire.MultiArrayWriter`)."""
 
     def __init__(self, publisher: Publisher, joint_names: Sequence[str]) -> None:
-        super().__init__(publisher, joint_names)
-        self.msg.layout.dim.append(MultiArrayDimension(label=stamp_tag(0), size=1, stride=1))
-        self._tag = self.msg.layout.dim[1]
+        self.publisher = publisher
+        self._writer = wire.MultiArrayWriter(joint_names)
 
     def publish_answer(self, tau: Sequence[float], answered_ns: int) -> None:
-        self._tag.label = stamp_tag(answered_ns)
-        self.publish(tau)
+        self.publisher.publish(self._writer.encode(tau, stamp_tag(answered_ns)))
+
+    def publish_zero(self) -> None:
+        """Zero torque, untagged (the answer to whatever state is current)."""
+        self.publisher.publish(self._writer.encode((0.0,) * self._writer.n))
+
+
+def joint_state_fields(data: bytes) -> wire.JointStateFields:
+    """A JointState taken serialised: :func:`wire.decode_joint_state`, or rclpy's own
+    deserialisation for a sample in another encapsulation; raises :class:`wire.WireError`
+    for one that neither reads."""
+    fields = wire.decode_joint_state(data)
+    if fields is not None:
+        return fields
+    try:
+        msg = deserialize_message(data, JointState)
+    except Exception as exc:  # whatever the middleware's deserialiser raises
+        raise wire.WireError(f"not a JointState: {exc}") from None
+    stamp = msg.header.stamp
+    return wire.JointStateFields(stamp.sec, stamp.nanosec, msg.header.frame_id,
+                                 list(msg.name), tuple(msg.position), tuple(msg.velocity),
+                                 tuple(msg.effort))
+
+
+def multiarray_fields(data: bytes) -> wire.MultiArrayFields:
+    """A Float64MultiArray taken serialised, as :func:`joint_state_fields` a JointState."""
+    fields = wire.decode_multiarray(data)
+    if fields is not None:
+        return fields
+    try:
+        msg = deserialize_message(data, Float64MultiArray)
+    except Exception as exc:  # whatever the middleware's deserialiser raises
+        raise wire.WireError(f"not a Float64MultiArray: {exc}") from None
+    dims = msg.layout.dim
+    return wire.MultiArrayFields(tuple(d.label for d in dims), tuple(d.size for d in dims),
+                                 tuple(d.stride for d in dims), msg.layout.data_offset,
+                                 tuple(msg.data))
 
 
 def table_message(table: EncodedTable) -> Float64MultiArray:

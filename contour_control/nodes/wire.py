@@ -1,0 +1,265 @@
+"""The loop's two messages as serialised CDR, ROS-free: ``sensor_msgs/JointState`` on
+``/joint_states`` and ``std_msgs/Float64MultiArray`` on ``/effort_controller/commands``,
+read and written without rclpy's message objects.
+
+rclpy turns every sample a subscription takes into a Python message (the generated
+``__init__``, a property setter per field, a nested object per header and stamp) and every
+message it publishes back into C; on the 2-vCPU VM of docs/performance.md that conversion,
+both ways on both sides, cost a bare rclpy ping-pong 40 % of its round trip. The controller
+and the bridge take these two topics serialised (rclpy's ``raw`` subscriptions) and publish
+bytes (``Publisher.publish`` of ``bytes``); what travels is the same sample, so every other
+node, ``ros2 topic echo`` and rosbag2 see ordinary messages.
+
+The format is OMG CDR as ROS 2 serialises these types (XCDR version 1, "plain CDR"): a
+4-byte encapsulation header (``00 01``: little endian, ``00 00``: big endian, then two option
+bytes), then the fields in declaration order, each primitive aligned to its own size counted
+from the end of the header; a string is a uint32 length that counts its terminating NUL, the
+UTF-8 bytes and the NUL; a sequence is a uint32 count and its elements (the first double of
+a non-empty one aligned to 8). Padding bytes carry no value (rclpy's serialiser leaves them
+as it finds them, this module writes zeros) and bytes after the last field are ignored.
+:func:`decode_joint_state` and :func:`decode_multiarray` return None for any other
+encapsulation (XCDR2), for the caller to hand to rclpy's own deserialisation; a sample that
+does not parse raises :class:`WireError`.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from typing import NamedTuple
+
+HEADER_LE = b"\x00\x01\x00\x00"
+"""Encapsulation header of a little-endian plain-CDR sample (what this module writes)."""
+_BYTE_ORDER = {b"\x00\x01": "<", b"\x00\x00": ">"}
+"""Encapsulation identifier (the header's first two bytes) -> struct byte order."""
+_HEADER = len(HEADER_LE)
+_STAMP = struct.Struct("<iI")
+
+
+class WireError(ValueError):
+    """A sample that does not parse as its type (truncated, a length past its end, a string
+    without its NUL). Bytes that are not UTF-8 in a string are read as rclpy reads them, as
+    U+FFFD."""
+
+
+class JointStateFields(NamedTuple):
+    """The fields of a ``sensor_msgs/JointState`` the loop reads."""
+
+    sec: int
+    nanosec: int
+    frame_id: str
+    name: list[str]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+class MultiArrayFields(NamedTuple):
+    """The fields of a ``std_msgs/Float64MultiArray``, its dims as three parallel tuples."""
+
+    labels: tuple[str, ...]
+    sizes: tuple[int, ...]
+    strides: tuple[int, ...]
+    data_offset: int
+    data: tuple[float, ...]
+
+
+def _pad4(index: int) -> int:
+    """Bytes to the next 4-aligned field at sample index ``index`` (the header is 4 long)."""
+    return -index % 4
+
+
+def _pad8(index: int) -> int:
+    """Bytes to the next 8-aligned field at sample index ``index``: 8-aligned counted from
+    the end of the 4-byte header."""
+    return (_HEADER - index) % 8
+
+
+def _uint(data: bytes, index: int, order: str) -> tuple[int, int]:
+    """The uint32 at the next 4-aligned index: (value, index after it)."""
+    index += -index % 4
+    (value,) = struct.unpack_from(order + "I", data, index)
+    return value, index + 4
+
+
+def _string(data: bytes, index: int, order: str) -> tuple[str, int]:
+    """The string at ``index`` (aligned first): (text, index after its NUL)."""
+    length, index = _uint(data, index, order)
+    end = index + length
+    if length == 0 or end > len(data) or data[end - 1] != 0:
+        raise WireError(f"a string of length {length} at byte {index - 4} does not end in "
+                        f"its NUL within the sample's {len(data)} bytes")
+    return data[index:end - 1].decode(errors="replace"), end  # as rclpy decodes
+
+
+def _doubles(data: bytes, index: int, order: str) -> tuple[tuple[float, ...], int]:
+    """The sequence of doubles at ``index``: (values, index after them)."""
+    count, index = _uint(data, index, order)
+    if count == 0:
+        return (), index
+    index += (_HEADER - index) % 8
+    if index + 8 * count > len(data):
+        raise WireError(f"{count} doubles at byte {index} run past the sample's "
+                        f"{len(data)} bytes")
+    return struct.unpack_from(f"{order}{count}d", data, index), index + 8 * count
+
+
+def _count(data: bytes, index: int, order: str, least_bytes: int) -> tuple[int, int]:
+    """A sequence's element count, checked against what is left of the sample (each
+    element takes at least ``least_bytes``)."""
+    count, index = _uint(data, index, order)
+    if count * least_bytes > len(data) - index:
+        raise WireError(f"a sequence of {count} elements at byte {index - 4} does not fit "
+                        f"the sample's {len(data)} bytes")
+    return count, index
+
+
+def _byte_order(data: bytes) -> str | None:
+    if len(data) < _HEADER:
+        raise WireError(f"a sample of {len(data)} bytes has no encapsulation header")
+    return _BYTE_ORDER.get(data[:2])
+
+
+def decode_joint_state(data: bytes) -> JointStateFields | None:
+    """A serialised JointState's fields, or None for an encapsulation other than plain CDR;
+    raises :class:`WireError` for bytes that are not one."""
+    order = _byte_order(data)
+    if order is None:
+        return None
+    try:
+        sec, nanosec = struct.unpack_from(order + "iI", data, _HEADER)
+        frame_id, index = _string(data, _HEADER + 8, order)
+        count, index = _count(data, index, order, 5)
+        name = []
+        for _ in range(count):
+            text, index = _string(data, index, order)
+            name.append(text)
+        position, index = _doubles(data, index, order)
+        velocity, index = _doubles(data, index, order)
+        effort, _ = _doubles(data, index, order)
+    except struct.error as exc:
+        raise WireError(f"not a JointState: {exc}") from None
+    return JointStateFields(sec, nanosec, frame_id, name, position, velocity, effort)
+
+
+def decode_multiarray(data: bytes) -> MultiArrayFields | None:
+    """A serialised Float64MultiArray's fields, or None for an encapsulation other than
+    plain CDR; raises :class:`WireError` for bytes that are not one."""
+    order = _byte_order(data)
+    if order is None:
+        return None
+    try:
+        count, index = _count(data, _HEADER, order, 13)
+        labels, sizes, strides = [], [], []
+        for _ in range(count):
+            label, index = _string(data, index, order)
+            index += -index % 4
+            size, stride = struct.unpack_from(order + "II", data, index)
+            labels.append(label)
+            sizes.append(size)
+            strides.append(stride)
+            index += 8
+        data_offset, index = _uint(data, index, order)
+        values, _ = _doubles(data, index, order)
+    except struct.error as exc:
+        raise WireError(f"not a Float64MultiArray: {exc}") from None
+    return MultiArrayFields(tuple(labels), tuple(sizes), tuple(strides), data_offset, values)
+
+
+def _string_bytes(text: str, index: int) -> bytes:
+    """``text`` as a CDR string written at the 4-aligned sample index ``index``, zero padded
+    to the next 4-aligned index."""
+    raw = text.encode() + b"\x00"
+    return struct.pack("<I", len(raw)) + raw + bytes(_pad4(index + 4 + len(raw)))
+
+
+class JointStateWriter:
+    """Serialises JointStates of fixed joint names, little endian: the bytes up to the
+    arrays are built once per ``frame_id`` (:meth:`set_frame`), a state writes its stamp and
+    the three arrays into them with one precompiled struct each."""
+
+    def __init__(self, joint_names: Sequence[str], frame_id: str = "") -> None:
+        self.joint_names = tuple(joint_names)
+        self.frame_id: str | None = None
+        self._buffer = bytearray()
+        self._arrays: struct.Struct | None = None
+        self._arrays_at = 0
+        self.set_frame(frame_id)
+
+    def set_frame(self, frame_id: str) -> None:
+        """Every state from now on carries ``header.frame_id = frame_id``."""
+        if frame_id == self.frame_id:
+            return
+        head = bytearray(HEADER_LE) + bytes(8)  # header, stamp
+        head += _string_bytes(frame_id, len(head))
+        head += struct.pack("<I", len(self.joint_names))
+        for name in self.joint_names:
+            head += _string_bytes(name, len(head))
+        n = len(self.joint_names)
+        layout, index = "<", len(head)
+        for _ in range(3):  # position, velocity, effort
+            layout += "I"
+            index += 4
+            if n:
+                layout += f"{_pad8(index)}x{n}d"
+                index += _pad8(index) + 8 * n
+        self._arrays = struct.Struct(layout)
+        self._arrays_at = len(head)
+        self._buffer = head + bytes(self._arrays.size)
+        self.frame_id = frame_id
+
+    def encode(self, stamp_ns: int, position: Sequence[float], velocity: Sequence[float],
+               effort: Sequence[float]) -> bytes:
+        """The serialised state stamped ``stamp_ns`` [ns] (``header.stamp``, sec and
+        nanosec), one value per joint in each array [rad, rad/s, N m]."""
+        assert self._arrays is not None
+        n = len(self.joint_names)
+        _STAMP.pack_into(self._buffer, _HEADER, *divmod(stamp_ns, 1_000_000_000))
+        self._arrays.pack_into(self._buffer, self._arrays_at, n, *position, n, *velocity,
+                               n, *effort)
+        return bytes(self._buffer)
+
+
+class MultiArrayWriter:
+    """Serialises one-row Float64MultiArrays, little endian: a first dim labelled with the
+    field names (size and stride their count, the ros2_control forward-command layout) and,
+    when a label is given to :meth:`encode`, a second dim of size 1 with that label (the
+    command's step tag, :func:`~contour_control.nodes.joint_input.stamp_tag`)."""
+
+    def __init__(self, fields: Sequence[str]) -> None:
+        n = len(fields)
+        self.n = n
+        first = _string_bytes(",".join(fields), _HEADER + 4) + struct.pack("<II", n, n)
+        self._prefix = {count: HEADER_LE + struct.pack("<I", count) + first
+                        for count in (1, 2)}
+        self._tails: dict[int, struct.Struct] = {}
+        """A tail struct (the tag dim, data_offset, the data) per tag label length."""
+
+    def _tail(self, label_bytes: int | None) -> struct.Struct:
+        """The struct of what follows the first dim for a tag of ``label_bytes`` bytes
+        (None: untagged)."""
+        index = len(self._prefix[1])
+        layout = "<"
+        if label_bytes is not None:
+            raw = label_bytes + 1
+            layout += f"I{raw}s{_pad4(index + 4 + raw)}xII"
+            index += 4 + raw + _pad4(index + 4 + raw) + 8
+        layout += "II"  # data_offset, data count
+        index += 8
+        if self.n:
+            layout += f"{_pad8(index)}x{self.n}d"
+        return struct.Struct(layout)
+
+    def encode(self, values: Sequence[float], tag: str | None = None) -> bytes:
+        """The serialised array of ``values`` (one per field), tagged with the label ``tag``
+        when it is given."""
+        if tag is None:
+            tail = self._tails.get(-1)
+            if tail is None:
+                tail = self._tails[-1] = self._tail(None)
+            return self._prefix[1] + tail.pack(0, self.n, *values)
+        raw = tag.encode()
+        tail = self._tails.get(len(raw))
+        if tail is None:
+            tail = self._tails[len(raw)] = self._tail(len(raw))
+        return self._prefix[2] + tail.pack(len(raw) + 1, raw, 1, 1, 0, self.n, *values)
