@@ -92,6 +92,47 @@ def test_a_ctrl_c_typed_again_while_the_node_stops_is_still_a_clean_exit(
     assert log.count("SIGINT: shutting down") == 1, log
 
 
+@pytest.mark.parametrize(("sig", "storm"), [(signal.SIGINT, False), (signal.SIGTERM, False),
+                                           (signal.SIGINT, True)])
+def test_the_motion_card_is_left_disabled_when_the_bridge_is_stopped_by_a_signal(
+        ros_subprocess_env: dict[str, str], sig: int, storm: bool) -> None:
+    """bridge_node on the serial backend (the rig file), its motion card simulated in this
+    process behind a pseudo-terminal, as independent of the node as a real card. The card's
+    own watchdog is set to its longest (65.5 s), so only the bridge can disable it in the
+    test's time. A signal, or SIGINT every 2 ms until the node is gone, ends the node with
+    the card disabled (no torque), exit 0."""
+    from contour_control.params import load_bridge_file
+    from hardware_bridge.simulators.motion_card import MotionCardSimulator
+
+    config = load_bridge_file(RIG, "serial")
+    card = MotionCardSimulator(config).start()
+    cmd = [_script("bridge_node"), "--autostart", "--ros-args", "--params-file", str(RIG),
+           "-p", "bridge_node:backend.type:=serial",
+           "-p", f"bridge_node:backend.serial.port:={card.port_name}",
+           "-p", "bridge_node:backend.serial.card_watchdog_ms:=65535"]
+    proc = subprocess.Popen(cmd, env=ros_subprocess_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 30.0
+        while not (card.rig.enabled and card.frames_received > 100) \
+                and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert card.rig.enabled, "the bridge never enabled the card"
+        signals = 0
+        while proc.poll() is None and (signals == 0 or storm):
+            proc.send_signal(sig)
+            signals += 1
+            time.sleep(0.002)
+        code = proc.wait(20)
+        card_enabled = card.rig.enabled
+    finally:
+        log = _stop(proc)
+        card.stop()
+    assert not card_enabled, f"the card was left enabled\n{log}"
+    assert code == 0, log
+    assert "Traceback" not in log, log
+
+
 class _LifecycleClient:
     """`ros2 lifecycle get/set /bridge_node` from one client node. A request whose answer
     does not come (Fast DDS can drop a service response sent before the client's reader is
