@@ -5,13 +5,13 @@ configure builds the backend and opens it (no power); activate enables the actua
 zero torque, arms the safety layer, starts a run and starts publishing ``/joint_states``;
 deactivate writes zero torque and disables; cleanup closes the backend; shutdown does
 whatever of these is still needed, so the actuators always end disabled with zero torque.
-Both loop topics are taken and published serialised (contour_control.nodes.wire; a sample
-that does not parse is a command without torque). Commands on
-``/effort_controller/commands`` go through the safety layer: watchdog, torque
+Commands on ``/effort_controller/commands`` go through the safety layer: watchdog, torque
 clamp, position limits and, against the planner's reference that the bridge follows itself
 (``/planner_node/reference``), the following and contour errors
 (contour_control.nodes.bridge_core). A second publisher on the command topic trips it too.
-Every trip, activate and deactivate is logged once (trips at ERROR with the figure).
+Every trip, activate and deactivate is logged once (trips at ERROR with the figure). The
+commands are taken and the states published serialised (contour_control.nodes.wire; a
+command that does not parse is one without torque).
 
 ``backend.mode: lockstep`` (simulated plant): ``/clock`` is published with every state and
 the plant advances one period per command, so nodes with ``use_sim_time`` see exactly the
@@ -254,7 +254,8 @@ class BridgeNode(LifecycleNode):
     def _check_sources(self) -> None:
         """Trip when a second node publishes on the command topic: two controllers (or a
         controller and a hand-typed ``ros2 topic pub``) fighting over the arm."""
-        if not self._active or self.bridge is None or self.bridge.fault is not None:
+        if (not self._active or self.bridge is None or self.bridge.fault is not None
+                or self.count_publishers(COMMAND_TOPIC) < 2):  # the cheaper graph query
             return
         infos = self.get_publishers_info_by_topic(COMMAND_TOPIC)
         if len(infos) > 1:

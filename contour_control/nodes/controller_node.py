@@ -1,10 +1,10 @@
 """controller_node: the configured controller between /joint_states and the torque command.
 
 A thin rclpy shell over :class:`~contour_control.nodes.control_core.ControlCore`: it turns
-JointState samples (taken serialised, :mod:`~contour_control.nodes.wire`) into (q, dq) with
-:class:`JointStateMapper`, runs one step on every new
-state (``node.trigger: state``) or on a timer (``timer``), and publishes the torques on
-``/effort_controller/commands`` plus the monitoring topics. Gains are runtime parameters:
+JointState samples (taken serialised, :mod:`~contour_control.nodes.wire`) into (q, dq)
+with :class:`JointStateMapper`, runs one step on every new state (``node.trigger: state``)
+or on a timer (``timer``), and publishes the torques on ``/effort_controller/commands``
+(serialised) plus the monitoring topics. Gains are runtime parameters:
 a change is validated by the lead's loader (rejected with its message, old gains kept) and
 applied after it is accepted. Interfaces: docs/interfaces.md.
 """
