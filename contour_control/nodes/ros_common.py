@@ -589,6 +589,15 @@ class CommandPublisher:
         self.publisher.publish(self._writer.encode((0.0,) * self._writer.n))
 
 
+def _deserialised(data: bytes, msg_type: type) -> Any:
+    """rclpy's own deserialisation of ``data`` as ``msg_type``, for a sample in an
+    encapsulation the codec does not read; :class:`wire.WireError` if it fails too."""
+    try:
+        return deserialize_message(data, msg_type)
+    except Exception as exc:  # whatever the middleware's deserialiser raises
+        raise wire.WireError(f"not a {msg_type.__name__}: {exc}") from None
+
+
 def joint_state_fields(data: bytes) -> wire.JointStateFields:
     """A JointState taken serialised: :func:`wire.decode_joint_state`, or rclpy's own
     deserialisation for a sample in another encapsulation; raises :class:`wire.WireError`
@@ -596,10 +605,7 @@ def joint_state_fields(data: bytes) -> wire.JointStateFields:
     fields = wire.decode_joint_state(data)
     if fields is not None:
         return fields
-    try:
-        msg = deserialize_message(data, JointState)
-    except Exception as exc:  # whatever the middleware's deserialiser raises
-        raise wire.WireError(f"not a JointState: {exc}") from None
+    msg = _deserialised(data, JointState)
     stamp = msg.header.stamp
     return wire.JointStateFields(stamp.sec, stamp.nanosec, msg.header.frame_id,
                                  list(msg.name), tuple(msg.position), tuple(msg.velocity),
@@ -611,10 +617,7 @@ def multiarray_fields(data: bytes) -> wire.MultiArrayFields:
     fields = wire.decode_multiarray(data)
     if fields is not None:
         return fields
-    try:
-        msg = deserialize_message(data, Float64MultiArray)
-    except Exception as exc:  # whatever the middleware's deserialiser raises
-        raise wire.WireError(f"not a Float64MultiArray: {exc}") from None
+    msg = _deserialised(data, Float64MultiArray)
     dims = msg.layout.dim
     return wire.MultiArrayFields(tuple(d.label for d in dims), tuple(d.size for d in dims),
                                  tuple(d.stride for d in dims), msg.layout.data_offset,
