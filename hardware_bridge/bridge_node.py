@@ -73,6 +73,8 @@ class BridgeNode(LifecycleNode):
         self.joint_names = tuple(self.params["arm"].joint_names)
         self._states = wire.JointStateWriter(self.joint_names)
         """The states, serialised (their frame_id set once per run)."""
+        self._commands = wire.MultiArrayReader()
+        """Reads the serialised commands (the layout of the controller's kept)."""
         self._clock_msg = Clock()
         self._clock_heard: rc.Heard | None = None
         self._tag: RunTag | None = None
@@ -237,7 +239,7 @@ class BridgeNode(LifecycleNode):
         if not self._active or self.sequencer is None:
             return
         try:
-            command = rc.multiarray_fields(data)
+            command = rc.multiarray_fields(self._commands, data)
             tau, tag = command.data, self._answers.answered_ns(command.labels)
         except wire.WireError:  # no torque: refused by the safety layer as a wrong length
             tau, tag = (), None

@@ -492,6 +492,7 @@ def test_samples_that_do_not_parse_are_refused_and_counted(
     from std_msgs.msg import Float64MultiArray
 
     from contour_control.nodes import ros_common as rc
+    from contour_control.nodes import wire
     from contour_control.nodes.controller_node import ControllerNode
     from contour_control.nodes.joint_input import MALFORMED
     from contour_control.nodes.planner_node import PlannerNode
@@ -519,7 +520,7 @@ def test_samples_that_do_not_parse_are_refused_and_counted(
     states.publish(JointState(name=["joint1", "joint2"], position=[0.3, 0.3],
                               velocity=[0.0, 0.0]))
     assert spin(ros_executor, lambda: len(commands) == 1, 5.0)
-    fields = rc.multiarray_fields(commands[0])
+    fields = wire.decode_multiarray(commands[0])
     assert len(fields.data) == 2 and all(math.isfinite(v) for v in fields.data)
     for node in (controller, planner):
         ros_executor.remove_node(node)

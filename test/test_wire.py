@@ -70,7 +70,7 @@ def test_decoders_read_every_field_as_rclpy_serialises_it() -> None:
         assert fields is not None
         assert (fields.sec, fields.nanosec) == (state.header.stamp.sec,
                                                 state.header.stamp.nanosec)
-        assert fields.frame_id == state.header.frame_id and fields.name == list(state.name)
+        assert fields.frame_id == state.header.frame_id and fields.name == tuple(state.name)
         for field in ("position", "velocity", "effort"):
             assert _same_doubles(getattr(fields, field), getattr(state, field))
 
@@ -142,7 +142,7 @@ def test_big_endian_samples_read_as_rclpy_reads_them() -> None:
     sample = b"\x00\x00\x00\x00" + bytes(body)
     msg = deserialize_message(sample, JointState)
     assert wire.decode_joint_state(sample) == wire.JointStateFields(
-        msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id, list(msg.name),
+        msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id, tuple(msg.name),
         tuple(msg.position), tuple(msg.velocity), tuple(msg.effort))
     assert msg.position[1] == -1.25 and msg.header.frame_id == "run=2 t0=5 plan=hold"
 
@@ -168,15 +168,18 @@ def test_other_encapsulations_are_read_by_rclpy() -> None:
     body += struct.pack("<Id", 1, 1.5) + struct.pack("<Id", 1, 2.5) + struct.pack("<I", 0)
     sample = b"\x00\x07\x00\x00" + bytes(body)
     assert wire.decode_joint_state(sample) is None
-    assert rc.joint_state_fields(sample) == wire.JointStateFields(3, 9, "f", ["j"], (1.5,),
-                                                                 (2.5,), ())
+    states = wire.JointStateReader()
+    assert rc.joint_state_fields(states, sample) == wire.JointStateFields(
+        3, 9, "f", ("j",), (1.5,), (2.5,), ())
     with pytest.raises(wire.WireError, match="not a JointState"):
-        rc.joint_state_fields(sample[:20])
+        rc.joint_state_fields(states, sample[:20])
     command = b"\x00\x07\x00\x00" + struct.pack("<III", 0, 0, 1) + struct.pack("<d", 4.0)
     assert wire.decode_multiarray(command) is None
-    assert rc.multiarray_fields(command) == wire.MultiArrayFields((), (), (), 0, (4.0,))
+    commands = wire.MultiArrayReader()
+    assert rc.multiarray_fields(commands, command) == wire.MultiArrayFields((), (), (), 0,
+                                                                          (4.0,))
     with pytest.raises(wire.WireError, match="not a Float64MultiArray"):
-        rc.multiarray_fields(command[:10])
+        rc.multiarray_fields(commands, command[:10])
 
 
 @pytest.mark.parametrize("decode", [wire.decode_joint_state, wire.decode_multiarray])
@@ -243,3 +246,129 @@ def test_a_string_that_is_not_utf8_reads_as_rclpy_reads_it() -> None:
     assert fields is not None
     assert fields.frame_id == deserialize_message(bytes(sample), JointState).header.frame_id
     assert fields.frame_id == "\ufffdun=1"
+
+
+def _outcome(decode: Any, sample: bytes) -> Any:
+    """What ``decode`` gives for ``sample``, fields with their doubles as bytes (NaN equal
+    to itself), or WireError."""
+    try:
+        fields = decode(sample)
+    except wire.WireError:
+        return wire.WireError
+    if fields is None:
+        return None
+    return tuple(struct.pack(f"{len(f)}d", *f)
+                 if isinstance(f, tuple) and f and isinstance(f[0], float) else f
+                 for f in fields)
+
+
+def _command(dims: list[tuple[str, int, int]], values: list[float]) -> bytes:
+    """A Float64MultiArray in little-endian plain CDR with zero padding, built by hand."""
+    body = bytearray(struct.pack("<I", len(dims)))
+    for label, size, stride in dims:
+        raw = label.encode() + b"\x00"
+        body += struct.pack("<I", len(raw)) + raw
+        body += bytes(-len(body) % 4) + struct.pack("<II", size, stride)
+    body += struct.pack("<II", 0, len(values))
+    if values:
+        body += bytes(-len(body) % 8) + struct.pack(f"<{len(values)}d", *values)
+    return wire.HEADER_LE + bytes(body)
+
+
+def _damaged(rng: random.Random, sample: bytes) -> bytes:
+    if rng.random() < 0.5:
+        return sample[:rng.randrange(len(sample))]
+    bad = bytearray(sample)
+    for _ in range(rng.randint(1, 3)):
+        bad[rng.randrange(len(bad))] = rng.randrange(256)
+    return bytes(bad)
+
+
+def _counted(monkeypatch: pytest.MonkeyPatch, parser: str) -> list[int]:
+    """Count the calls of the codec's full parser ``parser`` (in [0], from now on)."""
+    calls = [0]
+    parse = getattr(wire, parser)
+
+    def counted(data: bytes, order: str) -> Any:
+        calls[0] += 1
+        return parse(data, order)
+
+    monkeypatch.setattr(wire, parser, counted)
+    return calls
+
+
+def test_the_joint_state_reader_reads_a_stream_as_the_decoder_reads_each_sample(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A stream mostly of one run's states (the kept layout's fast path), with new runs,
+    other publishers' samples (rclpy's, padding not zero), the same names and frame with
+    other array lengths, damaged samples: every sample reads as decode_joint_state reads
+    it, and most of the run's states do not need a full parse."""
+    from rclpy.serialization import serialize_message
+
+    full_parses = _counted(monkeypatch, "_joint_state")
+    rng = random.Random(3)
+    reader = wire.JointStateReader()
+    states = wire.JointStateWriter(("joint1", "joint2"), "run=1 t0=0 plan=none")
+    run_states = 0
+    for k in range(3000):
+        state = states.encode(k * 1_000_000, *(_values(rng, 2) for _ in range(3)))
+        kind = rng.random()
+        if kind < 0.8:
+            sample = state
+            run_states += 1
+        elif kind < 0.85:
+            states.set_frame(f"run={k} t0={k} plan=none")
+            sample = state
+        elif kind < 0.9:
+            sample = serialize_message(_random_joint_state(rng))
+        elif kind < 0.95:  # the same head, other effort lengths (the last 24 bytes)
+            effort = _values(rng, rng.choice((0, 1, 3)))
+            sample = state[:-24] + struct.pack("<I", len(effort)) + (
+                struct.pack(f"<4x{len(effort)}d", *effort) if effort else b"")
+        else:
+            sample = _damaged(rng, state)
+        assert _outcome(reader.read, sample) == _outcome(wire.decode_joint_state, sample)
+    # the oracle's own 3000 parses counted too; a foreign sample costs the reader two (its
+    # own, and the next run state's, whose layout it no longer keeps)
+    assert full_parses[0] - 3000 <= 2 * (3000 - run_states) + 1
+
+
+def test_the_command_reader_reads_a_stream_as_the_decoder_reads_each_sample(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """As the JointState reader's test, for commands: tags that lengthen, untagged
+    commands, more dims, other data lengths and last-dim sizes behind the same head, other
+    publishers' samples, damaged samples, a label whose NUL is gone."""
+    from rclpy.serialization import serialize_message
+
+    full_parses = _counted(monkeypatch, "_multiarray")
+    rng = random.Random(5)
+    reader = wire.MultiArrayReader()
+    commands = wire.MultiArrayWriter(("joint1", "joint2"))
+    tagged = 0
+    for k in range(3000):
+        stamp = (k + 1) * 1_000_000  # the bridge's stamps: the tag lengthens 3 times
+        kind = rng.random()
+        if kind < 0.75:
+            sample = commands.encode(_values(rng, 2), f"stamp_ns={stamp}")
+            tagged += 1
+        elif kind < 0.8:
+            sample = commands.encode(_values(rng, 2))
+        elif kind < 0.87:
+            dims = [("joint1,joint2", 2, 2), (f"stamp_ns={stamp}", rng.randint(0, 3),
+                                              rng.randint(0, 3))]
+            if rng.random() < 0.3:
+                dims.insert(0, ("extra", 1, 1))
+            sample = _command(dims, _values(rng, rng.choice((0, 1, 2, 3))))
+        elif kind < 0.93:
+            sample = serialize_message(_random_multiarray(rng))
+        else:
+            sample = _damaged(rng, commands.encode(_values(rng, 2), f"stamp_ns={stamp}"))
+        assert _outcome(reader.read, sample) == _outcome(wire.decode_multiarray, sample)
+    assert full_parses[0] - 3000 <= 2 * (3000 - tagged) + 4
+    tag = f"stamp_ns={3001 * 1_000_000}"
+    good = commands.encode((0.1, 0.2), tag)
+    assert _outcome(reader.read, good) == _outcome(wire.decode_multiarray, good)  # kept
+    nul = good.index(tag.encode()) + len(tag)
+    unterminated = good[:nul] + b"x" + good[nul + 1:]  # the label's NUL overwritten
+    assert _outcome(reader.read, unterminated) is wire.WireError
+    assert _outcome(wire.decode_multiarray, unterminated) is wire.WireError

@@ -27,7 +27,7 @@ from contour_control.nodes.control_core import ControlCore, StepOutput
 from contour_control.nodes.joint_input import HOLD_PLAN, MALFORMED, JointStateMapper, RunTag
 from contour_control.nodes.param_files import ParameterSources
 from contour_control.nodes.reference_table import ReferenceTableError, decode
-from contour_control.nodes.wire import WireError
+from contour_control.nodes.wire import JointStateReader, WireError
 from contour_control.params import CONTROLLER_NODE, controller_config
 
 REFERENCE_TOPIC = "/planner_node/reference"
@@ -53,6 +53,8 @@ class ControllerNode(Node):
         self.core = ControlCore(config, model_error.apply(self.arm.params), self.arm.params,
                                 self.period_s)
         self.mapper = JointStateMapper(self.arm.joint_names)
+        self._states = JointStateReader()
+        """Reads the serialised states (the layout of the bridge's run kept)."""
         self.decimation = settings.monitor_decimation
         self.reference_errors = 0
         self.commands_sent = 0
@@ -107,7 +109,7 @@ class ControllerNode(Node):
 
     def _on_state(self, data: bytes) -> None:
         try:
-            state = rc.joint_state_fields(data)
+            state = rc.joint_state_fields(self._states, data)
         except WireError:
             self.mapper.reject(MALFORMED)
             return

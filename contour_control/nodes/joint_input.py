@@ -136,21 +136,23 @@ class InputCounters:
 class JointStateMapper:
     """Map JointState arrays onto our ``joint_names`` order, validating them.
 
-    The index map is cached per name list, so a stream with a fixed order costs one list
-    comparison per message; a state that passes every check costs one chained comparison
-    (:meth:`convert`), and the reason is worked out only for one that does not.
+    The index map is cached per name tuple (what
+    :class:`~contour_control.nodes.wire.JointStateFields` holds), so a stream with a fixed
+    order costs one comparison per message; a state that passes every check costs one
+    chained comparison (:meth:`convert`), and the reason is worked out only for one that
+    does not.
     """
 
     def __init__(self, joint_names: Sequence[str]) -> None:
         self.joint_names = tuple(joint_names)
         self.counters = InputCounters()
-        self._names: list[str] | None = None
+        self._names: tuple[str, ...] | None = None
         self._index: tuple[int, ...] | None = None
         self.last_reason = ""
 
     def _indices(self, names: Sequence[str]) -> tuple[int, ...] | None:
         if names != self._names:
-            key = list(names)
+            key = tuple(names)
             self._names = key
             try:
                 if len(set(key)) != len(key):

@@ -598,23 +598,23 @@ def _deserialised(data: bytes, msg_type: type) -> Any:
         raise wire.WireError(f"not a {msg_type.__name__}: {exc}") from None
 
 
-def joint_state_fields(data: bytes) -> wire.JointStateFields:
-    """A JointState taken serialised: :func:`wire.decode_joint_state`, or rclpy's own
-    deserialisation for a sample in another encapsulation; raises :class:`wire.WireError`
-    for one that neither reads."""
-    fields = wire.decode_joint_state(data)
+def joint_state_fields(reader: wire.JointStateReader, data: bytes) -> wire.JointStateFields:
+    """A JointState taken serialised: read by ``reader`` (one per subscription), or by
+    rclpy's own deserialisation for a sample in another encapsulation; raises
+    :class:`wire.WireError` for one that neither reads."""
+    fields = reader.read(data)
     if fields is not None:
         return fields
     msg = _deserialised(data, JointState)
     stamp = msg.header.stamp
     return wire.JointStateFields(stamp.sec, stamp.nanosec, msg.header.frame_id,
-                                 list(msg.name), tuple(msg.position), tuple(msg.velocity),
+                                 tuple(msg.name), tuple(msg.position), tuple(msg.velocity),
                                  tuple(msg.effort))
 
 
-def multiarray_fields(data: bytes) -> wire.MultiArrayFields:
+def multiarray_fields(reader: wire.MultiArrayReader, data: bytes) -> wire.MultiArrayFields:
     """A Float64MultiArray taken serialised, as :func:`joint_state_fields` a JointState."""
-    fields = wire.decode_multiarray(data)
+    fields = reader.read(data)
     if fields is not None:
         return fields
     msg = _deserialised(data, Float64MultiArray)

@@ -19,7 +19,11 @@ a non-empty one aligned to 8). Padding bytes carry no value (rclpy's serialiser 
 as it finds them, this module writes zeros) and bytes after the last field are ignored.
 :func:`decode_joint_state` and :func:`decode_multiarray` return None for any other
 encapsulation (XCDR2), for the caller to hand to rclpy's own deserialisation; a sample that
-does not parse raises :class:`WireError`.
+does not parse raises :class:`WireError`. A subscription reads through a
+:class:`JointStateReader` or :class:`MultiArrayReader`: they keep the layout of the last
+sample, so a stream from one publisher (frame_id, names and the command's first dim the
+same from sample to sample) costs a comparison and a precompiled unpack per sample instead
+of a parse field by field; they read every sample as the decode functions do.
 """
 
 from __future__ import annotations
@@ -48,7 +52,7 @@ class JointStateFields(NamedTuple):
     sec: int
     nanosec: int
     frame_id: str
-    name: list[str]
+    name: tuple[str, ...]
     position: tuple[float, ...]
     velocity: tuple[float, ...]
     effort: tuple[float, ...]
@@ -120,12 +124,23 @@ def _byte_order(data: bytes) -> str | None:
     return _BYTE_ORDER.get(data[:2])
 
 
-def decode_joint_state(data: bytes) -> JointStateFields | None:
-    """A serialised JointState's fields, or None for an encapsulation other than plain CDR;
-    raises :class:`WireError` for bytes that are not one."""
-    order = _byte_order(data)
-    if order is None:
-        return None
+def _doubles_layout(order: str, index: int, counts: Sequence[int]) -> str:
+    """The struct format of consecutive sequences of doubles with ``counts`` elements, the
+    first count at sample index ``index`` or after it (each count aligned to 4, the first
+    double of a non-empty sequence to 8)."""
+    layout = order
+    for n in counts:
+        layout += f"{_pad4(index)}xI"
+        index += _pad4(index) + 4
+        if n:
+            layout += f"{_pad8(index)}x{n}d"
+            index += _pad8(index) + 8 * n
+    return layout
+
+
+def _joint_state(data: bytes, order: str) -> tuple[JointStateFields, int]:
+    """The fields of a plain-CDR JointState, and the index after its names (where the
+    arrays begin)."""
     try:
         sec, nanosec = struct.unpack_from(order + "iI", data, _HEADER)
         frame_id, index = _string(data, _HEADER + 8, order)
@@ -134,24 +149,32 @@ def decode_joint_state(data: bytes) -> JointStateFields | None:
         for _ in range(count):
             text, index = _string(data, index, order)
             name.append(text)
+        arrays_at = index
         position, index = _doubles(data, index, order)
         velocity, index = _doubles(data, index, order)
         effort, _ = _doubles(data, index, order)
     except struct.error as exc:
         raise WireError(f"not a JointState: {exc}") from None
-    return JointStateFields(sec, nanosec, frame_id, name, position, velocity, effort)
+    return (JointStateFields(sec, nanosec, frame_id, tuple(name), position, velocity, effort),
+            arrays_at)
 
 
-def decode_multiarray(data: bytes) -> MultiArrayFields | None:
-    """A serialised Float64MultiArray's fields, or None for an encapsulation other than
-    plain CDR; raises :class:`WireError` for bytes that are not one."""
+def decode_joint_state(data: bytes) -> JointStateFields | None:
+    """A serialised JointState's fields, or None for an encapsulation other than plain CDR;
+    raises :class:`WireError` for bytes that are not one."""
     order = _byte_order(data)
-    if order is None:
-        return None
+    return None if order is None else _joint_state(data, order)[0]
+
+
+def _multiarray(data: bytes, order: str) -> tuple[MultiArrayFields, int]:
+    """The fields of a plain-CDR Float64MultiArray, and the index of its last dim's label
+    (of the length before it; -1 without dims)."""
     try:
         count, index = _count(data, _HEADER, order, 13)
         labels, sizes, strides = [], [], []
+        label_at = -1
         for _ in range(count):
+            label_at = index + _pad4(index)
             label, index = _string(data, index, order)
             index += -index % 4
             size, stride = struct.unpack_from(order + "II", data, index)
@@ -163,7 +186,111 @@ def decode_multiarray(data: bytes) -> MultiArrayFields | None:
         values, _ = _doubles(data, index, order)
     except struct.error as exc:
         raise WireError(f"not a Float64MultiArray: {exc}") from None
-    return MultiArrayFields(tuple(labels), tuple(sizes), tuple(strides), data_offset, values)
+    return (MultiArrayFields(tuple(labels), tuple(sizes), tuple(strides), data_offset, values),
+            label_at)
+
+
+def decode_multiarray(data: bytes) -> MultiArrayFields | None:
+    """A serialised Float64MultiArray's fields, or None for an encapsulation other than
+    plain CDR; raises :class:`WireError` for bytes that are not one."""
+    order = _byte_order(data)
+    return None if order is None else _multiarray(data, order)[0]
+
+
+class JointStateReader:
+    """:func:`decode_joint_state` for one subscription's stream, the layout of the last
+    sample kept: a sample whose bytes from ``header.frame_id`` to the end of ``name`` equal
+    the last one's (our bridge's within a run: written once, padding zero) and whose arrays
+    have the same lengths is read with two precompiled unpacks; any other is parsed in full
+    and its layout kept instead. What it returns is what :func:`decode_joint_state` returns
+    (the ``name`` tuple and ``frame_id`` shared between the samples of one layout)."""
+
+    def __init__(self) -> None:
+        self._id = b""
+        """The kept layout's encapsulation identifier (empty: none kept)."""
+        self._head = b""
+        self._stamp = _STAMP
+        self._arrays = struct.Struct("")
+        self._arrays_at = 0
+        self._counts = (0, 0, 0)
+        self._frame_id = ""
+        self._name: tuple[str, ...] = ()
+
+    def read(self, data: bytes) -> JointStateFields | None:
+        """The sample's fields, None for another encapsulation than plain CDR; raises
+        :class:`WireError` for bytes that are not a JointState."""
+        if (self._id and data.startswith(self._id)
+                and data.startswith(self._head, _HEADER + 8)):
+            try:
+                values = self._arrays.unpack_from(data, self._arrays_at)
+            except struct.error:  # shorter than the kept layout: parsed below
+                values = ()
+            n0, n1, _ = self._counts
+            if values and (values[0], values[n0 + 1], values[n0 + n1 + 2]) == self._counts:
+                sec, nanosec = self._stamp.unpack_from(data, _HEADER)
+                return JointStateFields(sec, nanosec, self._frame_id, self._name,
+                                        values[1:n0 + 1], values[n0 + 2:n0 + n1 + 2],
+                                        values[n0 + n1 + 3:])
+        order = _byte_order(data)
+        if order is None:
+            return None
+        fields, at = _joint_state(data, order)
+        self._counts = (len(fields.position), len(fields.velocity), len(fields.effort))
+        self._arrays = struct.Struct(_doubles_layout(order, at, self._counts))
+        self._id, self._head, self._arrays_at = data[:2], data[_HEADER + 8:at], at
+        self._stamp = struct.Struct(order + "iI")
+        self._frame_id, self._name = fields.frame_id, fields.name
+        return fields
+
+
+class MultiArrayReader:
+    """:func:`decode_multiarray` for one subscription's stream, the layout of the last
+    sample kept up to the length of its last dim's label: a sample equal to the last one up
+    to there (our controller's commands: the joint-names dim, then the step tag, whose label
+    changes with every command but not its length) with as many data is read with one
+    label decoded and one precompiled unpack; any other is parsed in full and its layout
+    kept instead. What it returns is what :func:`decode_multiarray` returns."""
+
+    def __init__(self) -> None:
+        self._id = b""
+        """The kept layout's encapsulation identifier (empty: none kept)."""
+        self._head = b""
+        self._label_at = self._label_end = 0
+        self._tail = struct.Struct("")
+        self._n = 0
+        self._dims: tuple[tuple[str, ...], tuple[int, ...], tuple[int, ...]] = ((), (), ())
+
+    def read(self, data: bytes) -> MultiArrayFields | None:
+        """The sample's fields, None for another encapsulation than plain CDR; raises
+        :class:`WireError` for bytes that are not a Float64MultiArray."""
+        end = self._label_end
+        if (self._id and data.startswith(self._id) and data.startswith(self._head, _HEADER)
+                and len(data) >= end and data[end - 1] == 0):
+            try:
+                tail = self._tail.unpack_from(data, end)
+            except struct.error:  # shorter than the kept layout: parsed below
+                tail = ()
+            if tail and tail[3] == self._n:
+                labels, sizes, strides = self._dims
+                label = data[self._label_at:end - 1].decode(errors="replace")
+                return MultiArrayFields((*labels, label), (*sizes, tail[0]),
+                                        (*strides, tail[1]), tail[2], tail[4:])
+        order = _byte_order(data)
+        if order is None:
+            return None
+        fields, at = _multiarray(data, order)
+        if at < 0:  # no dims: nothing to keep
+            self._id = b""
+            return fields
+        (length,) = struct.unpack_from(order + "I", data, at)
+        self._label_at, self._label_end = at + 4, at + 4 + length
+        self._n = len(fields.data)
+        size_at = self._label_end + _pad4(self._label_end)  # size, stride, data_offset
+        self._tail = struct.Struct(f"{order}{_pad4(self._label_end)}xIII"
+                                   + _doubles_layout("", size_at + 12, (self._n,)))
+        self._id, self._head = data[:2], data[_HEADER:self._label_at]
+        self._dims = (fields.labels[:-1], fields.sizes[:-1], fields.strides[:-1])
+        return fields
 
 
 def _string_bytes(text: str, index: int) -> bytes:
@@ -196,13 +323,7 @@ class JointStateWriter:
         for name in self.joint_names:
             head += _string_bytes(name, len(head))
         n = len(self.joint_names)
-        layout, index = "<", len(head)
-        for _ in range(3):  # position, velocity, effort
-            layout += "I"
-            index += 4
-            if n:
-                layout += f"{_pad8(index)}x{n}d"
-                index += _pad8(index) + 8 * n
+        layout = _doubles_layout("<", len(head), (n, n, n))  # position, velocity, effort
         self._arrays = struct.Struct(layout)
         self._arrays_at = len(head)
         self._buffer = head + bytes(self._arrays.size)
