@@ -261,7 +261,7 @@ class BridgeNode(LifecycleNode):
             return
         infos = self.get_publishers_info_by_topic(COMMAND_TOPIC)
         if len(infos) > 1:
-            names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+            names = sorted(rc.node_of(i) for i in infos)
             self.bridge.trip(f"{len(infos)} command sources on {COMMAND_TOPIC}: "
                              f"{', '.join(names)}")
             self._report_fault()

@@ -541,3 +541,18 @@ def test_samples_that_do_not_parse_are_refused_and_counted(
     sent.publish(rc.multiarray(["joint1", "joint2"], (0.0, 0.0)))  # untagged: the answer
     assert spin(ros_executor, lambda: bridge.sequencer.counters.steps == 1, 5.0)
     assert bridge.bridge.fault is None and safety.commands_accepted == 1
+
+
+def test_an_endpoint_of_a_node_not_named_yet_is_said_so() -> None:
+    """The graph lists an endpoint discovered before its participant named its node (a
+    ``ros2 topic pub`` started a moment ago) under placeholder names: a trip or a warning
+    says "a node not named yet", not the placeholders."""
+    from types import SimpleNamespace
+
+    from contour_control.nodes import ros_common as rc
+
+    unnamed = SimpleNamespace(node_name="_NODE_NAME_UNKNOWN_",
+                              node_namespace="_NODE_NAMESPACE_UNKNOWN_")
+    assert rc.node_of(unnamed) == "a node not named yet"
+    assert rc.node_of(SimpleNamespace(node_name="pub", node_namespace="/")) == "/pub"
+    assert rc.node_of(SimpleNamespace(node_name="pub", node_namespace="/rig")) == "/rig/pub"

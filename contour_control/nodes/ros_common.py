@@ -182,15 +182,20 @@ UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 """The graph's node name of an endpoint whose node is not known (yet)."""
 
 
+def node_of(endpoint: TopicEndpointInfo) -> str:
+    """The node of a graph endpoint as a sentence names it: ``/namespace/name``, or "a node
+    not named yet" for one discovered before its participant named it (the graph then says
+    ``_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_``; ``ros2 topic pub`` is often seen so)."""
+    if endpoint.node_name == UNKNOWN_NODE:
+        return "a node not named yet"
+    return f"{endpoint.node_namespace.rstrip('/')}/{endpoint.node_name}"
+
+
 def mismatch(topic: str, own: TopicEndpointInfo, peer: TopicEndpointInfo, publishing: bool
              ) -> str | None:
     """Why the graph endpoint ``peer`` cannot talk to this node's ``own`` on ``topic``
     (``publishing``: own is the publisher), or None when it can."""
-    role = "subscription" if publishing else "publisher"
-    if peer.node_name == UNKNOWN_NODE:  # discovered before its participant named it
-        who = f"{role} of a node not named yet"
-    else:
-        who = f"{role} of {peer.node_namespace.rstrip('/')}/{peer.node_name}"
+    who = f"{'subscription' if publishing else 'publisher'} of {node_of(peer)}"
     if peer.topic_type != own.topic_type:
         return (f"{topic}: a {who} uses {peer.topic_type}, this node {own.topic_type}: "
                 "no messages pass")
