@@ -5,7 +5,7 @@ read and written without rclpy's message objects.
 rclpy turns every sample a subscription takes into a Python message (the generated
 ``__init__``, a property setter per field, a nested object per header and stamp) and every
 message it publishes back into C; on the 2-vCPU VM of docs/performance.md that conversion,
-both ways on both sides, cost a bare rclpy ping-pong 40 % of its round trip. The controller
+both ways on both sides, cost a bare rclpy ping-pong 22-32 % of its round trip. The controller
 and the bridge take these two topics serialised (rclpy's ``raw`` subscriptions) and publish
 bytes (``Publisher.publish`` of ``bytes``); what travels is the same sample, so every other
 node, ``ros2 topic echo`` and rosbag2 see ordinary messages.
