@@ -7,8 +7,8 @@ rclpy turns every sample a subscription takes into a Python message (the generat
 message it publishes back into C; on the 2-vCPU VM of docs/performance.md that conversion,
 both ways on both sides, cost a bare rclpy ping-pong 22-32 % of its round trip. The controller
 and the bridge take these two topics serialised (rclpy's ``raw`` subscriptions) and publish
-bytes (``Publisher.publish`` of ``bytes``); what travels is the same sample, so every other
-node, ``ros2 topic echo`` and rosbag2 see ordinary messages.
+bytes (``Publisher.publish`` of ``bytes``); what travels is the same sample, so other nodes
+and ``ros2 topic echo`` see ordinary messages.
 
 The format is OMG CDR as ROS 2 serialises these types (XCDR version 1, "plain CDR"): a
 4-byte encapsulation header (``00 01``: little endian, ``00 00``: big endian, then two option
