@@ -5,10 +5,10 @@ read and written without rclpy's message objects.
 rclpy turns every sample a subscription takes into a Python message (the generated
 ``__init__``, a property setter per field, a nested object per header and stamp) and every
 message it publishes back into C; on the 2-vCPU VM of docs/performance.md that conversion,
-both ways on both sides, cost a bare rclpy ping-pong 22-32 % of its round trip. The controller
-and the bridge take these two topics serialised (rclpy's ``raw`` subscriptions) and publish
-bytes (``Publisher.publish`` of ``bytes``); what travels is the same sample, so other nodes
-and ``ros2 topic echo`` see ordinary messages.
+both ways on both sides, cost a bare rclpy ping-pong 22-32 % of its round trip. The
+controller and the bridge take these two topics serialised (rclpy's ``raw`` subscriptions)
+and publish bytes (``Publisher.publish`` of ``bytes``); what travels is the same sample, so
+other nodes and ``ros2 topic echo`` see ordinary messages.
 
 The format is OMG CDR as ROS 2 serialises these types (XCDR version 1, "plain CDR"): a
 4-byte encapsulation header (``00 01``: little endian, ``00 00``: big endian, then two option
@@ -365,11 +365,8 @@ class MultiArrayWriter:
             raw = label_bytes + 1
             layout += f"I{raw}s{_pad4(index + 4 + raw)}xII"
             index += 4 + raw + _pad4(index + 4 + raw) + 8
-        layout += "II"  # data_offset, data count
-        index += 8
-        if self.n:
-            layout += f"{_pad8(index)}x{self.n}d"
-        return struct.Struct(layout)
+        layout += "I"  # data_offset
+        return struct.Struct(layout + _doubles_layout("", index + 4, (self.n,)))
 
     def encode(self, values: Sequence[float], tag: str | None = None) -> bytes:
         """The serialised array of ``values`` (one per field), tagged with the label ``tag``
