@@ -23,9 +23,10 @@ loop than both loop processes together, which slowed bare and chain alike):
   Both reuse one message object: the least rclpy's messages let a Python loop do.
 - **bare-raw**: the same loop on serialised samples, as the nodes take and publish them:
   both take raw (``raw=True``) and publish bytes, written and read by the package's codec
-  (``contour_control.nodes.wire``: ``ping`` reads the answer's torques, ``pong`` the
-  state's stamp). Against bare it shows what rclpy's message conversion costs a round trip;
-  the chain's excess over it is what the nodes' own work adds.
+  as the nodes use it (``contour_control.nodes.wire``'s writers and layout-keeping
+  readers: ``ping`` reads the answer's torques, ``pong`` the state's stamp). Against bare
+  it shows what rclpy's message conversion costs a round trip; the chain's excess over it
+  is what the nodes' own work adds.
 - **chain**: planner_node, controller_node (``node.trigger: state``) and bridge_node in
   lockstep, unpaced (``backend.sim.real_time_factor: 0``, ``at_end: run_on``): each command
   is applied through the safety layer, the simulated plant advances one period (RK4
@@ -101,14 +102,14 @@ reliable = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 FRAME, NAMES = "run=1 t0=0 plan=000000000000", ("joint1", "joint2")
 if raw:  # serialised samples, the nodes' codec
     from contour_control.nodes.joint_input import stamp_ns, stamp_tag
-    from contour_control.nodes.wire import (JointStateWriter, MultiArrayWriter,
-                                            decode_joint_state, decode_multiarray)
+    from contour_control.nodes.wire import (JointStateReader, JointStateWriter,
+                                            MultiArrayReader, MultiArrayWriter)
 if role == "ping":
     pub = node.create_publisher(JointState, "/joint_states", best_effort)
     k = [0]
     sent = [0.0]
     if raw:
-        states = JointStateWriter(NAMES, FRAME)
+        states, answers = JointStateWriter(NAMES, FRAME), MultiArrayReader()
 
         def publish(ns):
             pub.publish(states.encode(ns, (0.3, 0.3), (0.0, 0.0), (0.0, 0.0)))
@@ -130,7 +131,7 @@ if role == "ping":
         publish(k[0] * 1_000_000)
 
     def answered(m):
-        tau = decode_multiarray(m).data if raw else m.data  # the answer's torques read
+        answers.read(m).data if raw else m.data  # the answer's torques read, as the bridge
         send()
 
     node.create_subscription(Float64MultiArray, "/effort_controller/commands", answered,
@@ -141,10 +142,10 @@ if role == "ping":
 else:
     pub = node.create_publisher(Float64MultiArray, "/effort_controller/commands", reliable)
     if raw:
-        commands = MultiArrayWriter(NAMES)
+        commands, states = MultiArrayWriter(NAMES), JointStateReader()
 
         def answer(data):
-            s = decode_joint_state(data)
+            s = states.read(data)
             pub.publish(commands.encode((0.1, 0.05), stamp_tag(stamp_ns(s.sec, s.nanosec))))
     else:
         command = Float64MultiArray()

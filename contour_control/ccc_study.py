@@ -389,8 +389,6 @@ def _steady_errors(runs: Sequence[tuple[Scenario, str, CCCSetting | None, Config
 
 
 # ----------------------------------------------------------------------------- output
-
-
 def _ratio_text(r: float) -> str:
     return f"x{r:.3g}" if math.isfinite(r) else "tripped"
 

@@ -721,28 +721,22 @@ def test_nodes_helpers_do_not_import_rclpy() -> None:
 def test_command_tags_name_the_answered_state() -> None:
     from contour_control.nodes.joint_input import answered_stamp_ns, stamp_ns, stamp_tag
 
-    def dims(*labels: str) -> list[str]:
-        return list(labels)
-
     ns = stamp_ns(3, 250_000_000)
     assert ns == 3_250_000_000
-    assert answered_stamp_ns(dims("joint1,joint2", stamp_tag(ns))) == ns
-    assert answered_stamp_ns(dims(stamp_tag(ns), "joint1,joint2")) == ns  # in any dim
-    assert answered_stamp_ns(dims("joint1,joint2")) is None  # untagged (ros2_control style)
-    assert answered_stamp_ns(dims("joint1,joint2", "stamp_ns=soon")) is None
+    assert answered_stamp_ns(["joint1,joint2", stamp_tag(ns)]) == ns
+    assert answered_stamp_ns([stamp_tag(ns), "joint1,joint2"]) == ns  # in any dim
+    assert answered_stamp_ns(["joint1,joint2"]) is None  # untagged (ros2_control style)
+    assert answered_stamp_ns(["joint1,joint2", "stamp_ns=soon"]) is None
 
 
 def test_answer_tags_give_what_parsing_gives_with_an_answer_expected() -> None:
     from contour_control.nodes.joint_input import AnswerTags, answered_stamp_ns, stamp_tag
 
-    def dims(*labels: str) -> list[str]:
-        return list(labels)
-
     tags = AnswerTags()
-    cases = [dims("joint1,joint2", stamp_tag(5_000_000)),  # the expected answer
-             dims("joint1,joint2", stamp_tag(4_000_000)),  # a late answer
-             dims(stamp_tag(5_000_000), "joint1,joint2"),  # the tag in another dim
-             dims("joint1,joint2"), dims("joint1,joint2", "stamp_ns=soon"), dims()]
+    cases = [["joint1,joint2", stamp_tag(5_000_000)],  # the expected answer
+             ["joint1,joint2", stamp_tag(4_000_000)],  # a late answer
+             [stamp_tag(5_000_000), "joint1,joint2"],  # the tag in another dim
+             ["joint1,joint2"], ["joint1,joint2", "stamp_ns=soon"], []]
     for expected in (None, 5_000_000, 4_000_000):
         if expected is not None:
             tags.expect(expected)

@@ -56,6 +56,18 @@ def test_controller_sends_zero_torque_on_a_signal_before_it_goes(
     assert f"{signal.Signals(sig).name}: shutting down" in log and "Traceback" not in log
 
 
+def _signal_until_gone(proc: subprocess.Popen, sig: int, timeout_s: float = 20.0) -> int:
+    """Send ``sig`` every 2 ms until the process is gone (or ``timeout_s`` has passed), as a
+    user hammering Ctrl-C; returns how many were sent."""
+    signals = 0
+    deadline = time.monotonic() + timeout_s
+    while proc.poll() is None and time.monotonic() < deadline:
+        proc.send_signal(sig)
+        signals += 1
+        time.sleep(0.002)
+    return signals
+
+
 @pytest.mark.parametrize(("name", "topic", "pre"), [
     ("bridge_node", "/joint_states", ("--autostart",)),
     ("controller_node", "/effort_controller/commands", ()),
@@ -77,12 +89,7 @@ def test_a_ctrl_c_typed_again_while_the_node_stops_is_still_a_clean_exit(
         assert ros_helpers.spin_until(ros_executor, lambda: probe.count_publishers(topic) > 0,
                                       30.0), f"{name} never published on {topic}"
         ros_helpers.spin_until(ros_executor, lambda: False, 0.5)
-        signals = 0
-        deadline = time.monotonic() + 20.0
-        while proc.poll() is None and time.monotonic() < deadline:
-            proc.send_signal(signal.SIGINT)
-            signals += 1
-            time.sleep(0.002)
+        signals = _signal_until_gone(proc, signal.SIGINT)
         code = proc.wait(10)
     finally:
         log = _stop(proc)
@@ -118,11 +125,10 @@ def test_the_motion_card_is_left_disabled_when_the_bridge_is_stopped_by_a_signal
                 and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.01)
         assert card.rig.enabled, "the bridge never enabled the card"
-        signals = 0
-        while proc.poll() is None and (signals == 0 or storm):
+        if storm:
+            _signal_until_gone(proc, sig)
+        else:
             proc.send_signal(sig)
-            signals += 1
-            time.sleep(0.002)
         code = proc.wait(20)
         card_enabled = card.rig.enabled
     finally:
